@@ -1,0 +1,32 @@
+"""Exceptions raised by rheosph. The CLI turns each into a message and an exit status."""
+
+
+class RheosphError(Exception):
+    """Base class of every error rheosph raises on purpose."""
+
+
+class SceneError(RheosphError):
+    """A scene file or dictionary is invalid. The message names the field and what is allowed.
+
+    The CLI exits with status 2.
+    """
+
+
+class SimulationError(RheosphError):
+    """The simulation failed (NaN/Inf, a particle left the domain, density error out of bounds).
+
+    Attributes
+    ----------
+    step : int
+        Index of the step that failed.
+    time : float
+        Simulated time [s] at the start of that step.
+    cause : str
+        Short human-readable cause.
+    """
+
+    def __init__(self, step: int, time: float, cause: str):
+        self.step = step
+        self.time = time
+        self.cause = cause
+        super().__init__(f"simulation failed at step {step} (t = {time:.6g} s): {cause}")
