@@ -1,0 +1,17 @@
+"""Neighbour search: a uniform cell grid with counting-sort binning, CSR lists.
+
+Public API
+----------
+``Grid``              the cell grid over the simulation domain (cell size >= h)
+``bin_points``        counting sort of points into cells -> ``CellIndex``
+``query``             fixed-radius neighbours of query points among binned sources, CSR
+``NeighborList``      CSR arrays ``start`` (N+1,) and ``idx`` (M,)
+``morton_order``      a permutation along the Z-order curve of the cells
+``brute_force``       O(N^2) reference (tests)
+"""
+
+from .grid import CellIndex, Grid, NeighborList, bin_points, query
+from .zsort import morton_order
+from .brute import brute_force
+
+__all__ = ["Grid", "CellIndex", "NeighborList", "bin_points", "query", "morton_order", "brute_force"]

@@ -1,0 +1,58 @@
+"""Neighbour lists equal brute force: random sets, with walls (two point sets), periodic axes."""
+
+import numpy as np
+import pytest
+
+from rheosph.neighbors import Grid, bin_points, brute_force, morton_order, query
+
+
+def _as_sets(nl):
+    return [np.sort(nl.idx[nl.start[i]:nl.start[i + 1]]) for i in range(len(nl.start) - 1)]
+
+
+@pytest.mark.parametrize("periodic", [(False, False, False), (True, False, False), (True, True, True)])
+def test_random_matches_brute_force(periodic):
+    rng = np.random.default_rng(1)
+    lo, hi = np.zeros(3), np.array([1.0, 0.8, 0.6])
+    x = rng.uniform(lo, hi, size=(1500, 3))
+    h = 0.1
+    grid = Grid.build(lo, hi, h, periodic)
+    nl = query(x, x, bin_points(x, grid), grid, h)
+    ref = brute_force(x, x, h, period=grid.period)
+    got = _as_sets(nl)
+    assert all(np.array_equal(a, b) for a, b in zip(got, ref))
+    assert nl.idx.shape[0] == sum(len(r) for r in ref)
+
+
+def test_two_sets_with_walls_and_points_outside_domain():
+    rng = np.random.default_rng(2)
+    lo, hi = np.zeros(3), np.ones(3)
+    fluid = rng.uniform(0.05, 0.95, size=(800, 3))
+    fluid[:5] = [[-0.3, 0.5, 0.5], [1.4, 0.5, 0.5], [0.5, 0.5, 2.0], [0.5, -1, -1], [0.02, 0.02, 0.02]]
+    g = (np.arange(20) + 0.5) / 20
+    X, Y = np.meshgrid(g, g, indexing="ij")
+    walls = np.concatenate([np.stack([X.ravel(), Y.ravel(), np.full(X.size, -0.025)], 1),
+                            np.stack([np.full(X.size, -0.025), X.ravel(), Y.ravel()], 1)])
+    h = 0.12
+    grid = Grid.build(lo - 0.1, hi + 0.1, h)
+    fb = query(fluid, walls, bin_points(walls, grid), grid, h)
+    ff = query(fluid, fluid, bin_points(fluid, grid), grid, h, exclude_self=True)
+    assert all(np.array_equal(a, b) for a, b in zip(_as_sets(fb), brute_force(fluid, walls, h)))
+    assert all(np.array_equal(a, b) for a, b in zip(_as_sets(ff), brute_force(fluid, fluid, h, exclude_self=True)))
+
+
+def test_periodic_axis_needs_three_cells():
+    with pytest.raises(ValueError, match="periodic axis x"):
+        Grid.build(np.zeros(3), np.array([0.25, 1, 1]), 0.1, (True, False, False))
+
+
+def test_morton_order_is_a_permutation_and_groups_cells():
+    rng = np.random.default_rng(3)
+    x = rng.uniform(0, 1, size=(5000, 3))
+    grid = Grid.build(np.zeros(3), np.ones(3), 0.1)
+    order = morton_order(x, grid)
+    assert np.array_equal(np.sort(order), np.arange(5000))
+    c = np.floor(x[order] / 0.1).astype(int)
+    # consecutive particles mostly share a cell or touch a neighbour cell
+    step = np.abs(np.diff(c, axis=0)).max(axis=1)
+    assert np.mean(step <= 1) > 0.9
