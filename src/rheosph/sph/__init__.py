@@ -1,0 +1,33 @@
+"""SPH operators shared by every solver (layer 1).
+
+All drivers take explicit arrays: fluid positions ``x`` (N,3) [m], boundary
+positions ``xb`` (Nb,3) [m], the fluid-fluid CSR lists ``(ff_start, ff_idx)``
+(self included) and fluid-boundary lists ``(fb_start, fb_idx)``, the fluid
+particle mass ``m`` [kg], the kernel support ``h`` [m], the kernel functions
+``W``/``dW`` (see ``rheosph.kernels``) and ``period`` (3,) [m] (0 = not
+periodic). They loop over fluid particles i, read neighbours j and write only
+row i (gather, no races).
+
+Pair conventions, used everywhere: ``x_ij = x_i - x_j`` (minimum image on
+periodic axes), ``v_ij = v_i - v_j``, ``gradW_ij = grad_i W(x_ij) = dW(r) x_ij / r``.
+"""
+
+from .context import Discretisation
+from .operators import (
+    density_alpha,
+    density_change,
+    pressure_accel,
+    strain_rate,
+    viscous_accel,
+    pair_vector,
+)
+
+__all__ = [
+    "Discretisation",
+    "density_alpha",
+    "density_change",
+    "pressure_accel",
+    "strain_rate",
+    "viscous_accel",
+    "pair_vector",
+]

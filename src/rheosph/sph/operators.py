@@ -1,0 +1,277 @@
+"""Density, pressure and viscous operators (gather form, Numba parallel drivers).
+
+See ``rheosph.sph`` for the argument conventions. Boundary particles follow
+Akinci et al. 2012: a boundary particle b carries the "mass" psi_b = rho0 V_b
+with V_b = 1 / sum_k W_bk over boundary neighbours k.
+"""
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from .._numba import DEVICE, PARALLEL
+
+
+
+@njit(**DEVICE)
+def pair_vector(x, i, y, j, period):
+    """Return (dx, dy, dz, r) of x_i - y_j with the minimum image on periodic axes."""
+    dx = x[i, 0] - y[j, 0]
+    dy = x[i, 1] - y[j, 1]
+    dz = x[i, 2] - y[j, 2]
+    if period[0] > 0.0:
+        dx -= period[0] * math.floor(dx / period[0] + 0.5)
+    if period[1] > 0.0:
+        dy -= period[1] * math.floor(dy / period[1] + 0.5)
+    if period[2] > 0.0:
+        dz -= period[2] * math.floor(dz / period[2] + 0.5)
+    return dx, dy, dz, math.sqrt(dx * dx + dy * dy + dz * dz)
+
+
+@njit(**DEVICE)
+def _grad_factor(r, h, dW):
+    """dW(r)/r, so that gradW_ij = factor * x_ij; 0 at r = 0 (self pair)."""
+    if r < 1e-12 * h:
+        return 0.0
+    return dW(r, h) / r
+
+
+@njit(**PARALLEL)
+def density_alpha(x, xb, ff_start, ff_idx, fb_start, fb_idx, m, psi_b, h, W, dW, period, rho, alpha):
+    r"""Summation density (paper Eq. 6, Akinci boundary) and the factor alpha_i (Eq. 21).
+
+    .. math::
+
+        \rho_i = \sum_j m W_{ij} + \sum_b \psi_b W_{ib}, \qquad
+        \alpha_i = \frac{\rho_i}{\max(0, (g_f + g_b) \cdot (g_f + 2 g_b)) + \sum_j |m \nabla W_{ij}|^2}
+
+    with g_f = sum_j m gradW_ij and g_b = sum_b psi_b gradW_ib. The boundary enters
+    twice in the second factor because walls mirror the pressure of i (see
+    ``pressure_accel``); without walls this is exactly Eq. 21. The first term is
+    clamped at 0 (it is the diagonal of the pressure system, used as a Jacobi
+    preconditioner, and must stay positive). ``rho`` [kg/m^3] and ``alpha``
+    [m^5/kg] are written in place; alpha is 0 for a particle with no neighbours.
+    """
+    n = x.shape[0]
+    for i in prange(n):
+        r_i = 0.0
+        fx = 0.0
+        fy = 0.0
+        fz = 0.0
+        sq = 0.0
+        for s in range(ff_start[i], ff_start[i + 1]):
+            j = ff_idx[s]
+            dx, dy, dz, r = pair_vector(x, i, x, j, period)
+            r_i += m * W(r, h)
+            f = m * _grad_factor(r, h, dW)
+            fx += f * dx
+            fy += f * dy
+            fz += f * dz
+            sq += f * f * r * r
+        bx = 0.0
+        by = 0.0
+        bz = 0.0
+        for s in range(fb_start[i], fb_start[i + 1]):
+            b = fb_idx[s]
+            dx, dy, dz, r = pair_vector(x, i, xb, b, period)
+            r_i += psi_b[b] * W(r, h)
+            f = psi_b[b] * _grad_factor(r, h, dW)
+            bx += f * dx
+            by += f * dy
+            bz += f * dz
+        rho[i] = r_i
+        cross = (fx + bx) * (fx + 2.0 * bx) + (fy + by) * (fy + 2.0 * by) + (fz + bz) * (fz + 2.0 * bz)
+        den = (cross if cross > 0.0 else 0.0) + sq
+        # a particle with (almost) no neighbours gets no pressure correction
+        alpha[i] = r_i / den if den > 1e-9 * (m / (h * h * h * h)) ** 2 else 0.0
+
+
+@njit(**PARALLEL)
+def density_change(x, v, xb, ff_start, ff_idx, fb_start, fb_idx, m, psi_b, h, dW, period, out):
+    """Rate of change of density from the continuity equation [kg/(m^3 s)]:
+
+    .. math::
+
+        \\dot\\rho_i = \\sum_j m\\, v_{ij} \\cdot \\nabla W_{ij} + \\sum_b \\psi_b\\, v_i \\cdot \\nabla W_{ib}
+
+    (boundary particles are static). The predicted density of Eq. 19 is
+    ``rho + dt * out``.
+    """
+    n = x.shape[0]
+    for i in prange(n):
+        acc = 0.0
+        for s in range(ff_start[i], ff_start[i + 1]):
+            j = ff_idx[s]
+            dx, dy, dz, r = pair_vector(x, i, x, j, period)
+            f = m * _grad_factor(r, h, dW)
+            acc += f * ((v[i, 0] - v[j, 0]) * dx + (v[i, 1] - v[j, 1]) * dy + (v[i, 2] - v[j, 2]) * dz)
+        for s in range(fb_start[i], fb_start[i + 1]):
+            b = fb_idx[s]
+            dx, dy, dz, r = pair_vector(x, i, xb, b, period)
+            f = psi_b[b] * _grad_factor(r, h, dW)
+            acc += f * (v[i, 0] * dx + v[i, 1] * dy + v[i, 2] * dz)
+        out[i] = acc
+
+
+@njit(**PARALLEL)
+def pressure_accel(x, rho, kappa, xb, ff_start, ff_idx, fb_start, fb_idx, m, psi_b, h, dW, period, out):
+    """Symmetric pressure acceleration [m/s^2] with kappa = p / rho [m^2/s^2]:
+
+    .. math::
+
+        a_i = -\\sum_j m \\left(\\frac{\\kappa_i}{\\rho_i} + \\frac{\\kappa_j}{\\rho_j}\\right) \\nabla W_{ij}
+              - \\sum_b \\psi_b \\frac{2 \\kappa_i}{\\rho_i} \\nabla W_{ib}
+
+    i.e. -sum_j m (p_i/rho_i^2 + p_j/rho_j^2) gradW_ij, the consistent form of the
+    paper's Eq. 8 and of the last loop of Algorithm 1. Boundary particles (Akinci
+    et al. 2012) mirror the pressure and density of i (p_b = p_i, rho_b = rho_i), so
+    their term is -sum_b psi_b 2 kappa_i/rho_i gradW_ib. Without the mirror a fluid
+    particle whose neighbourhood the wall completes (sum_j m gradW_ij + sum_b psi_b
+    gradW_ib = 0) feels no force from its own pressure and sinks into the wall.
+    Pairwise fluid terms are antisymmetric, so fluid-fluid forces conserve linear
+    momentum.
+    """
+    n = x.shape[0]
+    for i in prange(n):
+        ki = kappa[i] / rho[i]
+        ax = 0.0
+        ay = 0.0
+        az = 0.0
+        for s in range(ff_start[i], ff_start[i + 1]):
+            j = ff_idx[s]
+            dx, dy, dz, r = pair_vector(x, i, x, j, period)
+            f = -m * (ki + kappa[j] / rho[j]) * _grad_factor(r, h, dW)
+            ax += f * dx
+            ay += f * dy
+            az += f * dz
+        for s in range(fb_start[i], fb_start[i + 1]):
+            b = fb_idx[s]
+            dx, dy, dz, r = pair_vector(x, i, xb, b, period)
+            f = -2.0 * psi_b[b] * ki * _grad_factor(r, h, dW)
+            ax += f * dx
+            ay += f * dy
+            az += f * dz
+        out[i, 0] = ax
+        out[i, 1] = ay
+        out[i, 2] = az
+
+
+@njit(**PARALLEL)
+def strain_rate(x, v, rho, xb, ff_start, ff_idx, fb_start, fb_idx, m, vol_b, wall, h, dW, period, out):
+    """Strain-rate tensor gamma = grad v + grad v^T as a 6-vector (xx, yy, zz, xy, xz, yz) [1/s].
+
+    .. math::
+
+        (\\nabla v)_i = \\sum_j \\frac{m}{\\rho_j} (v_j - v_i) \\otimes \\nabla W_{ij}
+                      + w \\sum_b V_b (v_b - v_i) \\otimes \\nabla W_{ib}
+
+    with static walls (v_b = 0) and wall factor w (1 = no-slip, 0 = no wall
+    friction). Paper deviation: Eq. 9 writes v_ji = v_i - v_j; with
+    gradW_ij = grad_i W(x_i - x_j) the consistent sign is v_j - v_i (exact for
+    linear fields on a full neighbourhood).
+    """
+    n = x.shape[0]
+    for i in prange(n):
+        gxx = 0.0
+        gxy = 0.0
+        gxz = 0.0
+        gyx = 0.0
+        gyy = 0.0
+        gyz = 0.0
+        gzx = 0.0
+        gzy = 0.0
+        gzz = 0.0
+        for s in range(ff_start[i], ff_start[i + 1]):
+            j = ff_idx[s]
+            dx, dy, dz, r = pair_vector(x, i, x, j, period)
+            f = m / rho[j] * _grad_factor(r, h, dW)
+            ux = f * (v[j, 0] - v[i, 0])
+            uy = f * (v[j, 1] - v[i, 1])
+            uz = f * (v[j, 2] - v[i, 2])
+            gxx += ux * dx
+            gxy += ux * dy
+            gxz += ux * dz
+            gyx += uy * dx
+            gyy += uy * dy
+            gyz += uy * dz
+            gzx += uz * dx
+            gzy += uz * dy
+            gzz += uz * dz
+        if wall != 0.0:
+            for s in range(fb_start[i], fb_start[i + 1]):
+                b = fb_idx[s]
+                dx, dy, dz, r = pair_vector(x, i, xb, b, period)
+                f = -wall * vol_b[b] * _grad_factor(r, h, dW)
+                ux = f * v[i, 0]
+                uy = f * v[i, 1]
+                uz = f * v[i, 2]
+                gxx += ux * dx
+                gxy += ux * dy
+                gxz += ux * dz
+                gyx += uy * dx
+                gyy += uy * dy
+                gyz += uy * dz
+                gzx += uz * dx
+                gzy += uz * dy
+                gzz += uz * dz
+        out[i, 0] = 2.0 * gxx
+        out[i, 1] = 2.0 * gyy
+        out[i, 2] = 2.0 * gzz
+        out[i, 3] = gxy + gyx
+        out[i, 4] = gxz + gzx
+        out[i, 5] = gyz + gzy
+
+
+@njit(**PARALLEL)
+def viscous_accel(x, rho, sigma, xb, ff_start, ff_idx, fb_start, fb_idx, m, vol_b, wall, h, dW, period, out):
+    """Viscous acceleration (1/rho) div(sigma) [m/s^2] for a stress 6-vector sigma [Pa].
+
+    .. math::
+
+        a_i = \\frac{1}{\\rho_i} \\left[ \\sum_j \\frac{m}{\\rho_j} (\\sigma_i + \\sigma_j) \\nabla W_{ij}
+              + w \\sum_b V_b\\, \\sigma_i \\nabla W_{ib} \\right]
+
+    This is minus the adjoint of ``strain_rate`` under the mass inner product
+    (see docs/method.md), so with sigma = mu * gamma the operator
+    v -> m v - dt m a(v) is symmetric positive definite for any mu >= 0 per
+    particle. Paper deviation: Eq. 10 uses m_j (sigma_i/rho_i^2 + sigma_j/rho_j^2);
+    the two agree when rho_i = rho_j, but only this form keeps the implicit
+    system symmetric.
+    """
+    n = x.shape[0]
+    for i in prange(n):
+        ax = 0.0
+        ay = 0.0
+        az = 0.0
+        s0 = sigma[i, 0]
+        s1 = sigma[i, 1]
+        s2 = sigma[i, 2]
+        s3 = sigma[i, 3]
+        s4 = sigma[i, 4]
+        s5 = sigma[i, 5]
+        for s in range(ff_start[i], ff_start[i + 1]):
+            j = ff_idx[s]
+            dx, dy, dz, r = pair_vector(x, i, x, j, period)
+            f = m / rho[j] * _grad_factor(r, h, dW)
+            t0 = s0 + sigma[j, 0]
+            t1 = s1 + sigma[j, 1]
+            t2 = s2 + sigma[j, 2]
+            t3 = s3 + sigma[j, 3]
+            t4 = s4 + sigma[j, 4]
+            t5 = s5 + sigma[j, 5]
+            ax += f * (t0 * dx + t3 * dy + t4 * dz)
+            ay += f * (t3 * dx + t1 * dy + t5 * dz)
+            az += f * (t4 * dx + t5 * dy + t2 * dz)
+        if wall != 0.0:
+            for s in range(fb_start[i], fb_start[i + 1]):
+                b = fb_idx[s]
+                dx, dy, dz, r = pair_vector(x, i, xb, b, period)
+                f = wall * vol_b[b] * _grad_factor(r, h, dW)
+                ax += f * (s0 * dx + s3 * dy + s4 * dz)
+                ay += f * (s3 * dx + s1 * dy + s5 * dz)
+                az += f * (s4 * dx + s5 * dy + s2 * dz)
+        inv = 1.0 / rho[i]
+        out[i, 0] = ax * inv
+        out[i, 1] = ay * inv
+        out[i, 2] = az * inv

@@ -1,0 +1,104 @@
+"""Particle state as a structure of arrays, with a registry of fields.
+
+Every per-particle array that must survive a re-sort (``permute``) or a
+checkpoint is a registered field; solver scratch arrays are not (they live in
+the solver objects and are rebuilt or re-sized each step).
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class FieldSpec:
+    """One registered per-particle field."""
+
+    name: str
+    components: int  # 1 for scalars, 3 for vectors
+    unit: str
+    output_name: str | None  # name in output frames, None if never written
+    description: str
+
+
+#: the fluid particle fields, in the order they are stored
+FLUID_FIELDS = (
+    FieldSpec("x", 3, "m", None, "position"),
+    FieldSpec("v", 3, "m/s", "velocity", "velocity"),
+    FieldSpec("rho", 1, "kg/m^3", "density", "summation density at the start of the last step"),
+    FieldSpec("p", 1, "Pa", "pressure", "pressure of the last projection (rho * sum of k_i); warm start"),
+    FieldSpec("mu", 1, "Pa s", "viscosity", "dynamic viscosity used in the last step"),
+    FieldSpec("gamma_dot", 1, "1/s", "shear_rate", "shear rate sqrt(gamma:gamma) of the last step"),
+)
+
+
+class ParticleState:
+    """Fluid particles: ``x``, ``v`` (N,3) and ``rho``, ``p``, ``mu``, ``gamma_dot`` (N,), float64.
+
+    Parameters
+    ----------
+    x, v : (N,3) array_like
+        Initial positions [m] and velocities [m/s].
+    rho0 : float
+        Rest density [kg/m^3], the initial value of ``rho``.
+    """
+
+    fields = FLUID_FIELDS
+
+    def __init__(self, x, v, rho0: float):
+        x = np.array(x, dtype=np.float64, order="C").reshape(-1, 3)
+        n = x.shape[0]
+        self.x = x
+        self.v = np.array(v, dtype=np.float64, order="C").reshape(n, 3)
+        self.rho = np.full(n, float(rho0))
+        self.p = np.zeros(n)
+        self.mu = np.zeros(n)
+        self.gamma_dot = np.zeros(n)
+
+    @property
+    def n(self) -> int:
+        return self.x.shape[0]
+
+    def permute(self, order: np.ndarray) -> None:
+        """Reorder every registered field by ``order`` (new[k] = old[order[k]])."""
+        for f in self.fields:
+            setattr(self, f.name, np.ascontiguousarray(getattr(self, f.name)[order]))
+
+    def point_data(self, names=None) -> dict:
+        """Arrays for output frames, keyed by output name (velocity, density, ...)."""
+        out = {}
+        for f in self.fields:
+            if f.output_name is None:
+                continue
+            if names is None or f.output_name in names:
+                out[f.output_name] = getattr(self, f.name)
+        return out
+
+    def copy(self) -> "ParticleState":
+        new = ParticleState.__new__(ParticleState)
+        for f in self.fields:
+            setattr(new, f.name, getattr(self, f.name).copy())
+        return new
+
+
+@dataclass
+class BoundaryState:
+    """Static boundary particles (Akinci et al. 2012).
+
+    Attributes
+    ----------
+    x : (Nb,3) float64
+        Positions [m].
+    volume : (Nb,) float64
+        V_b = 1 / sum_k W_bk [m^3].
+    psi : (Nb,) float64
+        rho0 * V_b [kg], the boundary particle's contribution to fluid density.
+    """
+
+    x: np.ndarray
+    volume: np.ndarray
+    psi: np.ndarray
+
+    @property
+    def n(self) -> int:
+        return self.x.shape[0]

@@ -1,0 +1,137 @@
+"""SPH operators against naive references and identities: density, alpha, momentum
+conservation of pairwise pressure and viscous forces, strain rate of linear fields,
+and symmetry of the viscous operator."""
+
+import numpy as np
+import pytest
+
+from naive import cubic_W_np, lattice, pairwise_density
+from rheosph.kernels import KERNELS
+from rheosph.neighbors import Grid, bin_points, query
+from rheosph.sph import Discretisation, density_alpha, density_change, pressure_accel, strain_rate, viscous_accel
+
+W, dW = KERNELS["cubic_spline"]
+
+
+def make(x, xb=None, h=0.1, m=1.0, psi=None, periodic=(False, False, False), lo=None, hi=None):
+    xb = np.zeros((0, 3)) if xb is None else xb
+    allx = np.concatenate([x, xb]) if len(xb) else x
+    lo = allx.min(0) - h if lo is None else lo
+    hi = allx.max(0) + h if hi is None else hi
+    grid = Grid.build(lo, hi, h, periodic)
+    ff = query(x, x, bin_points(x, grid), grid, h)
+    fb = query(x, xb, bin_points(xb, grid), grid, h)
+    psi = np.ones(len(xb)) if psi is None else psi
+    return Discretisation(x, xb, ff.start, ff.idx, fb.start, fb.idx, m, psi, psi / 1000.0, h, W, dW, grid.period)
+
+
+def test_density_matches_pairwise_sum_with_boundary():
+    rng = np.random.default_rng(0)
+    x = rng.uniform(0, 0.5, (300, 3))
+    xb = rng.uniform(0, 0.5, (100, 3)) - [0, 0, 0.3]
+    psi = rng.uniform(0.5, 1.5, 100)
+    d = make(x, xb, h=0.12, m=0.3, psi=psi)
+    rho, alpha = np.zeros(300), np.zeros(300)
+    density_alpha(d.x, d.xb, *d.fluid_lists, d.m, d.psi_b, d.h, W, dW, d.period, rho, alpha)
+    np.testing.assert_allclose(rho, pairwise_density(x, 0.3, 0.12, cubic_W_np, xb, psi), rtol=1e-12)
+    # alpha_i by an explicit loop (tests/naive-style)
+    for i in range(0, 300, 37):
+        g = np.zeros(3)
+        gb = np.zeros(3)
+        sq = 0.0
+        for j in range(300):
+            xij = x[i] - x[j]
+            r = np.linalg.norm(xij)
+            if 0 < r < 0.12:
+                gw = 0.3 * dW(r, 0.12) / r * xij
+                g += gw
+                sq += gw @ gw
+        for b in range(100):
+            xib = x[i] - xb[b]
+            r = np.linalg.norm(xib)
+            if 0 < r < 0.12:
+                gb += psi[b] * dW(r, 0.12) / r * xib
+        # walls mirror the pressure of i: the diagonal is (g_f + g_b).(g_f + 2 g_b) + sum |m gradW|^2
+        assert alpha[i] == pytest.approx(rho[i] / (max((g + gb) @ (g + 2 * gb), 0.0) + sq), rel=1e-10)
+
+
+def test_pressure_forces_conserve_linear_and_angular_momentum():
+    rng = np.random.default_rng(1)
+    x = rng.uniform(0, 0.6, (800, 3))
+    d = make(x, h=0.1, m=0.7)
+    rho = rng.uniform(900, 1100, 800)
+    kappa = rng.uniform(0, 50, 800)
+    a = np.zeros((800, 3))
+    pressure_accel(d.x, rho, kappa, d.xb, *d.fluid_lists, d.m, d.psi_b, d.h, dW, d.period, a)
+    F = d.m * a
+    scale = np.abs(F).max()
+    assert scale > 0
+    np.testing.assert_allclose(F.sum(axis=0), 0.0, atol=1e-12 * scale * 800)
+    torque = np.cross(x, F).sum(axis=0)  # forces along x_ij: no torque
+    np.testing.assert_allclose(torque, 0.0, atol=1e-12 * scale * 800)
+
+
+def test_viscous_forces_conserve_linear_momentum():
+    rng = np.random.default_rng(2)
+    x = rng.uniform(0, 0.6, (800, 3))
+    d = make(x, h=0.1, m=0.7)
+    rho = rng.uniform(900, 1100, 800)
+    sigma = rng.normal(size=(800, 6))
+    a = np.zeros((800, 3))
+    viscous_accel(d.x, rho, sigma, d.xb, *d.fluid_lists, d.m, d.vol_b, 1.0, d.h, dW, d.period, a)
+    F = d.m * a
+    np.testing.assert_allclose(F.sum(axis=0), 0.0, atol=1e-12 * np.abs(F).max() * 800)
+
+
+def test_strain_rate_of_linear_field_on_lattice_interior():
+    """gamma = A + A^T for v = A x at interior lattice particles, closer as h shrinks."""
+    A = np.array([[0.3, 1.0, -0.2], [0.1, -0.5, 0.4], [0.7, 0.0, 0.2]])
+    exact = A + A.T
+    errs = []
+    for s in (0.1, 0.05):
+        x = lattice(int(round(1.0 / s)), s)
+        d = make(x, h=2 * s, m=1000 * s**3)
+        rho = np.full(len(x), 1000.0)
+        # use the summation density so that m/rho_j is the particle volume
+        alpha = np.zeros(len(x))
+        density_alpha(d.x, d.xb, *d.fluid_lists, d.m, d.psi_b, d.h, W, dW, d.period, rho, alpha)
+        g6 = np.zeros((len(x), 6))
+        strain_rate(d.x, x @ A.T, rho, d.xb, *d.fluid_lists, d.m, d.vol_b, 0.0, d.h, dW, d.period, g6)
+        inner = np.all((x > 0.3) & (x < 0.7), axis=1)
+        G = g6[inner]
+        got = np.stack([G[:, 0], G[:, 3], G[:, 4], G[:, 3], G[:, 1], G[:, 5], G[:, 4], G[:, 5], G[:, 2]], 1)
+        errs.append(np.abs(got - exact.ravel()).max())
+    assert errs[0] < 0.05
+    assert errs[1] <= errs[0] + 1e-12
+
+
+def test_viscous_operator_is_symmetric_under_mass_inner_product():
+    """x.(B y) == y.(B x) for B v = m v - dt m a(mu gamma(v)), per-particle mu, with walls."""
+    rng = np.random.default_rng(4)
+    x = rng.uniform(0, 0.5, (400, 3))
+    xb = np.concatenate([rng.uniform(0, 0.5, (150, 3)) * [1, 1, 0] - [0, 0, 0.02]])
+    d = make(x, xb, h=0.1, m=0.9, psi=np.full(150, 1.0))
+    rho = rng.uniform(950, 1050, 400)
+    mu = rng.uniform(0.1, 5.0, 400)
+
+    def B(u):
+        g = np.zeros((400, 6))
+        strain_rate(d.x, u, rho, d.xb, *d.fluid_lists, d.m, d.vol_b, 1.0, d.h, dW, d.period, g)
+        a = np.zeros((400, 3))
+        viscous_accel(d.x, rho, mu[:, None] * g, d.xb, *d.fluid_lists, d.m, d.vol_b, 1.0, d.h, dW, d.period, a)
+        return d.m * (u - 1e-2 * a)
+
+    for _ in range(3):
+        u, w = rng.normal(size=(2, 400, 3))
+        lhs, rhs = np.sum(u * B(w)), np.sum(w * B(u))
+        assert lhs == pytest.approx(rhs, rel=1e-10)
+        assert np.sum(u * B(u)) > 0
+
+
+def test_density_change_of_uniform_translation_is_zero():
+    x = lattice(8, 0.05)
+    d = make(x, h=0.1, m=0.125)
+    v = np.tile([0.3, -1.0, 2.0], (len(x), 1))
+    out = np.zeros(len(x))
+    density_change(d.x, v, d.xb, *d.fluid_lists, d.m, d.psi_b, d.h, dW, d.period, out)
+    np.testing.assert_allclose(out, 0.0, atol=1e-9)
