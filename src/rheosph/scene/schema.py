@@ -1,0 +1,545 @@
+"""Pydantic models of a scene: the one commented source of every default.
+
+A scene is a TOML file (or an already-parsed dict) with the tables documented in
+``docs/scene-format.md``. Each field below carries its default, its SI unit and its
+allowed range; the range is declared once, as pydantic constraints, and the text in the
+field's description and in error messages is generated from those same constraints, so
+the two cannot drift apart.
+
+Every model forbids unknown keys (``extra="forbid"``): a typo such as
+``output.intervall`` is an error, never a silently ignored setting.
+
+Mesh paths are resolved against the folder given in the validation context
+(``Scene.model_validate(data, context={"base_dir": folder})``, which
+:func:`rheosph.scene.load_scene` passes as the scene file's folder); without a context
+they are resolved against the current working directory.
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+from pathlib import Path
+from typing import Annotated, Any, Literal, Union
+
+from pydantic import (
+    BaseModel,
+    BeforeValidator,
+    ConfigDict,
+    Field,
+    ValidationInfo,
+    field_validator,
+)
+from pydantic_core import PydanticCustomError
+
+__all__ = [
+    "Vec3",
+    "ParticlesConfig",
+    "MaterialConfig",
+    "FluidBox",
+    "FluidSphere",
+    "FluidBlock",
+    "BoundaryBox",
+    "BoundaryMesh",
+    "BoundaryObject",
+    "DomainConfig",
+    "TimeConfig",
+    "ForcesConfig",
+    "PressureConfig",
+    "NeighborConfig",
+    "OutputConfig",
+    "Scene",
+    "MESH_SUFFIXES",
+    "format_number",
+    "range_text",
+]
+
+#: file name endings accepted for ``[[boundary]] type = "mesh"`` (read by trimesh)
+MESH_SUFFIXES = (".obj", ".stl", ".ply", ".off")
+
+
+# --------------------------------------------------------------------------------------
+# helpers: numbers, ranges and the field factory
+# --------------------------------------------------------------------------------------
+
+
+def format_number(value: Any) -> str:
+    """Format a number compactly for messages and docs (``1000``, ``0.04``, ``1e-06``).
+
+    Parameters
+    ----------
+    value : Any
+        A number (anything else is returned through ``str``).
+
+    Returns
+    -------
+    str
+        Integers and integral floats below 1e6 without a decimal point, other floats in
+        ``%g`` notation.
+    """
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return str(value)
+    if isinstance(value, float) and value.is_integer() and abs(value) < 1e6:
+        return str(int(value))
+    if isinstance(value, int):
+        return str(value)
+    return f"{value:g}"
+
+
+def range_text(
+    gt: float | None = None,
+    ge: float | None = None,
+    lt: float | None = None,
+    le: float | None = None,
+    style: str = "words",
+) -> str:
+    """Describe a numeric range, either in words or in interval notation.
+
+    Parameters
+    ----------
+    gt, ge, lt, le : float or None
+        Pydantic-style bounds (greater than, greater or equal, less than, less or equal).
+    style : {"words", "interval"}
+        ``"words"`` gives ``"> 0 and <= 1"``; ``"interval"`` gives ``"(0, 1]"``.
+
+    Returns
+    -------
+    str
+        The description; an empty string when there is no bound.
+    """
+    if style == "interval":
+        if gt is None and ge is None and lt is None and le is None:
+            return ""
+        left = f"({format_number(gt)}" if gt is not None else (
+            f"[{format_number(ge)}" if ge is not None else "(-inf")
+        right = f"{format_number(lt)})" if lt is not None else (
+            f"{format_number(le)}]" if le is not None else "inf)")
+        return f"{left}, {right}"
+    parts = []
+    if gt is not None:
+        parts.append(f"> {format_number(gt)}")
+    if ge is not None:
+        parts.append(f">= {format_number(ge)}")
+    if lt is not None:
+        parts.append(f"< {format_number(lt)}")
+    if le is not None:
+        parts.append(f"<= {format_number(le)}")
+    return " and ".join(parts)
+
+
+def _field(
+    default: Any = ...,
+    description: str = "",
+    *,
+    unit: str = "1",
+    default_factory: Any = None,
+    **constraints: Any,
+) -> Any:
+    """Build a pydantic ``Field`` whose description states the unit and the range.
+
+    Parameters
+    ----------
+    default : Any
+        Default value (``...`` for a required field).
+    description : str
+        What the field means, without unit or range (they are appended).
+    unit : str
+        SI unit of the value; ``"1"`` for dimensionless numbers, ``"-"`` for non-numeric
+        values (names, flags, paths).
+    default_factory : callable, optional
+        Used instead of ``default`` for mutable defaults.
+    **constraints
+        ``gt``, ``ge``, ``lt``, ``le``, ``min_length``, ... passed on to ``Field``.
+
+    Returns
+    -------
+    pydantic.fields.FieldInfo
+        The field, with ``json_schema_extra = {"unit": unit}``.
+    """
+    bounds = {k: constraints.get(k) for k in ("gt", "ge", "lt", "le")}
+    text = description.rstrip(".")
+    if unit not in ("-",):
+        text += f". Unit: {unit}"
+    rng = range_text(**bounds, style="interval")
+    if rng:
+        text += f". Range: {rng}"
+    text += "."
+    extra = {"unit": unit}
+    if default_factory is not None:
+        return Field(default_factory=default_factory, description=text,
+                     json_schema_extra=extra, **constraints)
+    return Field(default, description=text, json_schema_extra=extra, **constraints)
+
+
+def _check_vec3(value: Any) -> Any:
+    """Accept a sequence of exactly 3 finite real numbers (a 3-vector), else raise.
+
+    Parameters
+    ----------
+    value : Any
+        The raw input (a TOML array arrives as a list).
+
+    Returns
+    -------
+    tuple of float
+        ``(x, y, z)``.
+
+    Raises
+    ------
+    pydantic_core.PydanticCustomError
+        ``vec3`` error when the input is not a sequence of 3 finite numbers.
+    """
+    if isinstance(value, (str, bytes, dict)) or not hasattr(value, "__len__"):
+        raise PydanticCustomError("vec3", "must be a list of 3 finite numbers")
+    try:
+        items = list(value)
+    except TypeError:
+        raise PydanticCustomError("vec3", "must be a list of 3 finite numbers") from None
+    if len(items) != 3:
+        raise PydanticCustomError("vec3", "must be a list of 3 finite numbers")
+    out = []
+    for item in items:
+        if isinstance(item, bool) or not isinstance(item, numbers.Real):
+            raise PydanticCustomError("vec3", "must be a list of 3 finite numbers")
+        f = float(item)
+        if not math.isfinite(f):
+            raise PydanticCustomError("vec3", "must be a list of 3 finite numbers")
+        out.append(f)
+    return tuple(out)
+
+
+#: a 3-vector ``(x, y, z)`` of finite floats; TOML: ``[1.0, 2.0, 3.0]``
+Vec3 = Annotated[tuple[float, float, float], BeforeValidator(_check_vec3)]
+
+
+def _check_max_above_min(value: tuple, info: ValidationInfo, what: str = "min") -> tuple:
+    """Raise unless ``value[k] > info.data[what][k]`` on every axis (skip if min failed)."""
+    lo = info.data.get(what)
+    if lo is not None and not all(b > a for a, b in zip(lo, value)):
+        raise PydanticCustomError(
+            "max_above_min",
+            "must be > {what} on every axis ({what} = {lo})",
+            {"what": what, "lo": "[" + ", ".join(format_number(a) for a in lo) + "]"},
+        )
+    return value
+
+
+class _Model(BaseModel):
+    """Base of every scene model: unknown keys are errors, inf/nan are rejected."""
+
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False, validate_assignment=True)
+
+
+# --------------------------------------------------------------------------------------
+# [particles], [material]
+# --------------------------------------------------------------------------------------
+
+
+class ParticlesConfig(_Model):
+    """``[particles]``: resolution and kernel."""
+
+    spacing: float = _field(
+        0.05, "Particle spacing s (lattice pitch of fluid and wall particles)",
+        unit="m", gt=0, le=10)
+    kernel: Literal["cubic_spline", "wendland_c2"] = _field(
+        "cubic_spline", "Smoothing kernel, by registry name: cubic_spline or wendland_c2",
+        unit="-")
+    smoothing_ratio: float = _field(
+        2.0, "Kernel support radius h divided by the spacing s", unit="1", ge=1.5, le=4.0)
+
+    @property
+    def h(self) -> float:
+        """Kernel support radius ``h = smoothing_ratio * spacing`` [m] (W = 0 for r >= h)."""
+        return self.smoothing_ratio * self.spacing
+
+
+class MaterialConfig(_Model):
+    """``[material]``: rest density and (Newtonian) viscosity of the fluid.
+
+    The viscosity is given either as kinematic (nu, m^2/s) or dynamic (mu, Pa s),
+    chosen by ``viscosity_kind``; ``mu = rho0 * nu``.
+    """
+
+    density: float = _field(1000.0, "Rest density rho0", unit="kg/m^3", gt=0, le=1e5)
+    viscosity: float = _field(
+        0.0, "Viscosity: kinematic nu [m^2/s] or dynamic mu [Pa s], see viscosity_kind",
+        unit="m^2/s or Pa s", ge=0)
+    viscosity_kind: Literal["kinematic", "dynamic"] = _field(
+        "kinematic", "How viscosity is given: kinematic (m^2/s) or dynamic (Pa s)",
+        unit="-")
+
+    def kinematic_viscosity(self) -> float:
+        """Kinematic viscosity ``nu`` [m^2/s] (``mu / rho0`` when given as dynamic)."""
+        if self.viscosity_kind == "kinematic":
+            return float(self.viscosity)
+        return float(self.viscosity) / float(self.density)
+
+    def dynamic_viscosity(self) -> float:
+        """Dynamic viscosity ``mu`` [Pa s] (``rho0 * nu`` when given as kinematic)."""
+        if self.viscosity_kind == "dynamic":
+            return float(self.viscosity)
+        return float(self.viscosity) * float(self.density)
+
+
+# --------------------------------------------------------------------------------------
+# [[fluid]]
+# --------------------------------------------------------------------------------------
+
+
+class FluidBox(_Model):
+    """``[[fluid]] shape = "box"``: an axis-aligned block of fluid.
+
+    Particles sit at ``min + (i + 0.5) * spacing`` on each axis while ``< max``.
+    """
+
+    shape: Literal["box"] = _field("box", "Block shape tag", unit="-")
+    min: Vec3 = _field(..., "Lower corner of the block", unit="m")
+    max: Vec3 = _field(..., "Upper corner of the block; > min on every axis", unit="m")
+    velocity: Vec3 = _field((0.0, 0.0, 0.0), "Initial velocity of the block", unit="m/s")
+
+    @field_validator("max")
+    @classmethod
+    def _max_above_min(cls, value: tuple, info: ValidationInfo) -> tuple:
+        return _check_max_above_min(value, info)
+
+
+class FluidSphere(_Model):
+    """``[[fluid]] shape = "sphere"``: a ball of fluid.
+
+    Particles sit at ``center + (i, j, k) * spacing`` with ``|p - center| <= radius``.
+    """
+
+    shape: Literal["sphere"] = _field("sphere", "Block shape tag", unit="-")
+    center: Vec3 = _field(..., "Centre of the ball (also a lattice point)", unit="m")
+    radius: float = _field(..., "Radius of the ball", unit="m", gt=0)
+    velocity: Vec3 = _field((0.0, 0.0, 0.0), "Initial velocity of the ball", unit="m/s")
+
+
+#: one ``[[fluid]]`` entry, chosen by its ``shape`` key
+FluidBlock = Annotated[Union[FluidBox, FluidSphere], Field(discriminator="shape")]
+
+
+# --------------------------------------------------------------------------------------
+# [[boundary]]
+# --------------------------------------------------------------------------------------
+
+
+class BoundaryBox(_Model):
+    """``[[boundary]] type = "box"``: a rectangular container (tank).
+
+    ``min`` and ``max`` are the inner faces of the walls; the walls are ``layers``
+    particle layers thick, outside that box.
+    """
+
+    type: Literal["box"] = _field("box", "Boundary type tag", unit="-")
+    min: Vec3 = _field(..., "Inner faces of the walls, lower corner", unit="m")
+    max: Vec3 = _field(..., "Inner faces of the walls, upper corner; > min", unit="m")
+    open_top: bool = _field(True, "Leave out the ceiling (the z-max wall)", unit="-")
+    layers: int | None = _field(
+        None, "Number of wall particle layers; unset means ceil(smoothing_ratio)",
+        unit="1", ge=1, le=6)
+
+    @field_validator("max")
+    @classmethod
+    def _max_above_min(cls, value: tuple, info: ValidationInfo) -> tuple:
+        return _check_max_above_min(value, info)
+
+    def n_layers(self, smoothing_ratio: float) -> int:
+        """Number of wall layers to build: ``layers``, or ``ceil(smoothing_ratio)``.
+
+        Parameters
+        ----------
+        smoothing_ratio : float
+            Kernel support radius over spacing, h / s [1].
+
+        Returns
+        -------
+        int
+            Layer count, at least 1.
+        """
+        if self.layers is not None:
+            return int(self.layers)
+        # a small tolerance so that 2.0000000001 (round-off) still gives 2 layers
+        return max(1, int(math.ceil(smoothing_ratio - 1e-9)))
+
+
+class BoundaryMesh(_Model):
+    """``[[boundary]] type = "mesh"``: a triangle mesh (OBJ/STL/PLY/OFF) sampled on its surface.
+
+    ``path`` is resolved against the scene file's folder at load time and stored as an
+    absolute path; the file must exist. Vertices are transformed as
+    ``x = scale * x_file + translate``.
+    """
+
+    type: Literal["mesh"] = _field("mesh", "Boundary type tag", unit="-")
+    path: Path = _field(
+        ..., "Mesh file (.obj, .stl, .ply, .off); relative to the scene file's folder",
+        unit="-")
+    scale: float = _field(1.0, "Uniform scale applied to the file's vertices", unit="1", gt=0)
+    translate: Vec3 = _field(
+        (0.0, 0.0, 0.0), "Translation applied after scaling", unit="m")
+
+    @field_validator("path", mode="before")
+    @classmethod
+    def _resolve_path(cls, value: Any, info: ValidationInfo) -> Any:
+        if not isinstance(value, (str, Path)):
+            return value  # let pydantic report the type error
+        p = Path(value).expanduser()
+        if not p.is_absolute():
+            base = (info.context or {}).get("base_dir")
+            p = Path(base) / p if base is not None else Path.cwd() / p
+        p = p.resolve()
+        if p.suffix.lower() not in MESH_SUFFIXES:
+            raise PydanticCustomError(
+                "mesh_suffix", "must be a mesh file ending in {allowed}",
+                {"allowed": ", ".join(MESH_SUFFIXES)})
+        if not p.is_file():
+            raise PydanticCustomError("mesh_missing", "file not found: {path}", {"path": str(p)})
+        return p
+
+
+#: one ``[[boundary]]`` entry, chosen by its ``type`` key
+BoundaryObject = Annotated[Union[BoundaryBox, BoundaryMesh], Field(discriminator="type")]
+
+
+# --------------------------------------------------------------------------------------
+# [domain], [time], [forces], [pressure], [neighbors], [output]
+# --------------------------------------------------------------------------------------
+
+
+class DomainConfig(_Model):
+    """``[domain]``: the simulation box; a particle that leaves it fails the run.
+
+    Leave the table out for an automatic domain (see :func:`rheosph.scene.build_particles`).
+    """
+
+    min: Vec3 = _field(..., "Lower corner of the domain", unit="m")
+    max: Vec3 = _field(..., "Upper corner of the domain; > min", unit="m")
+
+    @field_validator("max")
+    @classmethod
+    def _max_above_min(cls, value: tuple, info: ValidationInfo) -> tuple:
+        return _check_max_above_min(value, info)
+
+
+class TimeConfig(_Model):
+    """``[time]``: end time and step-size control."""
+
+    end: float = _field(1.0, "Simulated end time", unit="s", gt=0)
+    mode: Literal["adaptive", "fixed"] = _field(
+        "adaptive", "Step control: adaptive (CFL) or fixed (dt every step)", unit="-")
+    dt: float = _field(
+        1e-3, "Step size in fixed mode; the first step in adaptive mode", unit="s",
+        gt=0, le=1)
+    cfl: float = _field(0.4, "CFL number of the adaptive step", unit="1", gt=0, le=1)
+    dt_min: float = _field(1e-6, "Smallest adaptive step; <= dt_max", unit="s", gt=0)
+    dt_max: float = _field(5e-3, "Largest adaptive step; >= dt_min", unit="s", gt=0)
+
+    @field_validator("dt_max")
+    @classmethod
+    def _dt_max_above_dt_min(cls, value: float, info: ValidationInfo) -> float:
+        lo = info.data.get("dt_min")
+        if lo is not None and value < lo:
+            raise PydanticCustomError(
+                "dt_order", "must be >= time.dt_min (= {lo} s)",
+                {"lo": format_number(lo)})
+        return value
+
+
+class ForcesConfig(_Model):
+    """``[forces]``: external accelerations acting on every fluid particle."""
+
+    gravity: Vec3 = _field((0.0, 0.0, -9.81), "Gravitational acceleration", unit="m/s^2")
+    body_acceleration: Vec3 = _field(
+        (0.0, 0.0, 0.0), "Constant extra acceleration (e.g. to drive a channel flow)",
+        unit="m/s^2")
+
+
+class PressureConfig(_Model):
+    """``[pressure]``: the iterative pressure projection."""
+
+    eta: float = _field(
+        1e-3, "Tolerance on the average relative density error", unit="1", gt=0, le=0.1)
+    min_iterations: int = _field(2, "Minimum number of iterations", unit="1", ge=1)
+    max_iterations: int = _field(
+        100, "Maximum number of iterations; >= min_iterations", unit="1", ge=1, le=10000)
+    warm_start: bool = _field(
+        True, "Start from the previous step's pressure solution", unit="-")
+
+    @field_validator("max_iterations")
+    @classmethod
+    def _max_above_min(cls, value: int, info: ValidationInfo) -> int:
+        lo = info.data.get("min_iterations")
+        if lo is not None and value < lo:
+            raise PydanticCustomError(
+                "iter_order", "must be >= pressure.min_iterations (= {lo})", {"lo": lo})
+        return value
+
+
+class NeighborConfig(_Model):
+    """``[neighbors]``: neighbour search and memory order."""
+
+    sort_every: int = _field(
+        16, "Steps between space-filling-curve re-sorts of the particles; 0 = never",
+        unit="1", ge=0)
+
+
+OutputField = Literal["velocity", "density", "pressure", "viscosity", "shear_rate"]
+
+
+class OutputConfig(_Model):
+    """``[output]``: what is written, and how often."""
+
+    interval: float = _field(0.04, "Simulated time between output frames", unit="s", gt=0)
+    fields: list[OutputField] = _field(
+        default_factory=lambda: ["velocity", "density", "pressure"],
+        description="Particle fields written in each frame (positions always are): "
+        "velocity, density, pressure, viscosity, shear_rate",
+        unit="-")
+
+    @field_validator("fields")
+    @classmethod
+    def _no_repeats(cls, value: list) -> list:
+        seen = [f for i, f in enumerate(value) if f in value[:i]]
+        if seen:
+            raise PydanticCustomError(
+                "repeated", "must not repeat a field (repeated: {names})",
+                {"names": ", ".join(seen)})
+        return value
+
+
+# --------------------------------------------------------------------------------------
+# the scene
+# --------------------------------------------------------------------------------------
+
+
+class Scene(_Model):
+    """A complete scene: what to simulate and how.
+
+    Build one with :func:`rheosph.scene.load_scene` (TOML file, built-in name or dict,
+    plus overrides); turn it into particles with :func:`rheosph.scene.build_particles`.
+    ``scene.model_dump(mode="json")`` gives the fully resolved configuration.
+    """
+
+    name: str = _field("unnamed", "Name of the scene, used in reports", unit="-")
+    particles: ParticlesConfig = _field(
+        default_factory=ParticlesConfig, description="[particles] table", unit="-")
+    material: MaterialConfig = _field(
+        default_factory=MaterialConfig, description="[material] table", unit="-")
+    fluid: list[FluidBlock] = _field(
+        ..., "[[fluid]] blocks (at least one); overlapping points are kept once",
+        unit="-", min_length=1)
+    boundary: list[BoundaryObject] = _field(
+        default_factory=list, description="[[boundary]] objects (may be empty)", unit="-")
+    domain: DomainConfig | None = _field(
+        None, "[domain] table; unset means automatic (particle bounds, padded)", unit="-")
+    time: TimeConfig = _field(
+        default_factory=TimeConfig, description="[time] table", unit="-")
+    forces: ForcesConfig = _field(
+        default_factory=ForcesConfig, description="[forces] table", unit="-")
+    pressure: PressureConfig = _field(
+        default_factory=PressureConfig, description="[pressure] table", unit="-")
+    neighbors: NeighborConfig = _field(
+        default_factory=NeighborConfig, description="[neighbors] table", unit="-")
+    output: OutputConfig = _field(
+        default_factory=OutputConfig, description="[output] table", unit="-")
