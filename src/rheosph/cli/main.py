@@ -1,0 +1,94 @@
+"""The ``rheosph`` command: argument parsing, dispatch, and errors -> exit statuses.
+
+Subcommands live in their own modules (:mod:`rheosph.cli.run`,
+:mod:`rheosph.cli.scenes`); each registers itself with ``add_parser`` and returns
+an exit status.
+
+Exit statuses
+-------------
+0
+    success
+1
+    unexpected error: one-line message; ``RHEOSPH_DEBUG=1`` re-raises it for the traceback
+2
+    invalid scene or command line (:class:`rheosph.errors.SceneError`, argparse)
+3
+    the simulation failed (:class:`rheosph.errors.SimulationError`); outputs kept
+130
+    interrupted (Ctrl-C); outputs kept
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+
+from rich.console import Console
+from rich.text import Text
+
+from rheosph.cli import run as _run
+from rheosph.cli import scenes as _scenes
+from rheosph.errors import SceneError, SimulationError
+from rheosph.io.writer import rheosph_version
+
+__all__ = ["main", "build_parser"]
+
+EXIT_ERROR = 1
+EXIT_USAGE = 2
+DEBUG_ENV = "RHEOSPH_DEBUG"
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser with every subcommand registered."""
+    parser = argparse.ArgumentParser(
+        prog="rheosph",
+        description="Implicit SPH for non-Newtonian fluids.",
+    )
+    parser.add_argument(
+        "--version", action="version", version=f"rheosph {rheosph_version()}"
+    )
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    _run.add_parser(sub)
+    _scenes.add_parser(sub)
+    return parser
+
+
+def _debug() -> bool:
+    return os.environ.get(DEBUG_ENV, "").strip() not in ("", "0", "false", "no")
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the CLI with ``argv`` (default ``sys.argv[1:]``); returns the exit status."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if getattr(args, "func", None) is None:
+        parser.print_help()
+        return EXIT_USAGE
+    console = Console()
+    err_console = Console(stderr=True, highlight=False)
+    try:
+        return int(args.func(args, console, err_console))
+    except SceneError as exc:
+        err_console.print(Text(f"error: {exc}", style="red"), soft_wrap=True)
+        return EXIT_USAGE
+    except SimulationError as exc:  # raised outside a run loop (e.g. while building)
+        err_console.print(Text(str(exc), style="bold red"), soft_wrap=True)
+        return _run.EXIT_SIMULATION
+    except KeyboardInterrupt:
+        err_console.print(Text("interrupted", style="yellow"))
+        return _run.EXIT_INTERRUPT
+    except Exception as exc:
+        if _debug():
+            raise
+        first = (str(exc).strip().splitlines() or [""])[0]
+        msg = f"error: {type(exc).__name__}" + (f": {first}" if first else "")
+        err_console.print(Text(msg, style="red"), soft_wrap=True)
+        err_console.print(
+            Text(f"run with {DEBUG_ENV}=1 for the traceback", style="dim"), soft_wrap=True
+        )
+        return EXIT_ERROR
+
+
+if __name__ == "__main__":
+    sys.exit(main())
