@@ -1,0 +1,71 @@
+"""Step statistics and failure checks (NaN/Inf, particles leaving the domain)."""
+
+from dataclasses import dataclass, field, fields
+
+import numpy as np
+from numba import njit, prange
+
+from ._numba import PARALLEL
+
+
+PHASES = ("neighbors", "density", "pressure", "viscosity", "rest")
+
+
+@dataclass
+class StepStats:
+    """What one step did. Times are wall-clock seconds; t and dt are simulated seconds."""
+
+    step: int
+    t: float  #: simulated time at the end of the step [s]
+    dt: float  #: step size [s]
+    pressure_iterations: int
+    density_error_avg: float  #: mean relative compression after the projection
+    density_error_max: float  #: max relative compression after the projection
+    viscosity_iterations: int = 0
+    viscosity_residual: float = 0.0
+    kinetic_energy: float = 0.0  #: [J]
+    wall_time: float = 0.0  #: [s]
+    timings: dict = field(default_factory=dict)  #: phase -> wall seconds
+
+    def to_row(self) -> dict:
+        """Flat, ordered record for stats.csv."""
+        row = {f.name: getattr(self, f.name) for f in fields(self) if f.name != "timings"}
+        for ph in PHASES:
+            row[f"time_{ph}"] = self.timings.get(ph, 0.0)
+        return row
+
+
+def kinetic_energy(m: float, v: np.ndarray) -> float:
+    """Total kinetic energy 1/2 m sum |v|^2 [J] of particles of mass m [kg]."""
+    return 0.5 * m * float(np.einsum("ij,ij->", v, v))
+
+
+@njit(**PARALLEL)
+def _bad_counts(x, v, lo, hi, periodic):
+    n = x.shape[0]
+    nonfinite = np.zeros(n, dtype=np.uint8)
+    outside = np.zeros(n, dtype=np.uint8)
+    for i in prange(n):
+        for a in range(3):
+            if not (np.isfinite(x[i, a]) and np.isfinite(v[i, a])):
+                nonfinite[i] = 1
+            elif not periodic[a] and (x[i, a] < lo[a] or x[i, a] > hi[a]):
+                outside[i] = 1
+    return nonfinite, outside
+
+
+def check_particles(x, v, lo, hi, periodic) -> str | None:
+    """Describe the first problem found (non-finite values, particles outside [lo, hi]), or None."""
+    nonfinite, outside = _bad_counts(x, v, np.asarray(lo, float), np.asarray(hi, float),
+                                     np.asarray(periodic, dtype=np.bool_))
+    nb = int(nonfinite.sum())
+    if nb:
+        i = int(np.argmax(nonfinite))
+        return f"{nb} particle(s) with NaN/Inf position or velocity (first: particle {i})"
+    no = int(outside.sum())
+    if no:
+        i = int(np.argmax(outside))
+        return (f"{no} particle(s) left the domain [{', '.join(f'{a:.4g}' for a in lo)}] - "
+                f"[{', '.join(f'{a:.4g}' for a in hi)}] m (first: particle {i} at "
+                f"{', '.join(f'{a:.4g}' for a in x[i])} m); the time step may be too large")
+    return None

@@ -1,0 +1,5 @@
+"""Pressure solvers: the per-particle-stiffness projection of the paper (Algorithm 1)."""
+
+from .projection import PressureProjection, ProjectionResult
+
+__all__ = ["PressureProjection", "ProjectionResult"]

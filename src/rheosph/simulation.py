@@ -1,0 +1,135 @@
+"""Simulation: the conductor. It builds the particles and solvers from a scene,
+owns the state and the clock, and calls the step; it does no physics itself.
+
+Writers and progress bars reach it only as callbacks handed to ``run``.
+"""
+
+import math
+
+import numpy as np
+
+from .boundary import boundary_volumes
+from .kernels import get_kernel
+from .neighbors import Grid
+from .pressure import PressureProjection
+from .scene import build_particles
+from .state import BoundaryState, ParticleState
+from .timestep import NeighborSearch, Stepper, cfl_time_step
+from .viscosity import ExplicitViscosity
+from .viscosity.explicit import viscous_dt_limit
+
+
+def lattice_mass(rho0: float, spacing: float, h: float, W) -> float:
+    """Particle mass [kg] that gives exactly rho0 at an interior particle of a cubic lattice.
+
+    m = rho0 / sum_k W(|k| spacing, h) over lattice offsets k. With the cubic spline at
+    h = 2 spacing this is 1.0 % below rho0 spacing^3 (the kernel sum of a lattice is not
+    exactly 1/spacing^3), so a block initialised on the lattice starts at rest density.
+    """
+    k = int(math.ceil(h / spacing))
+    r = np.arange(-k, k + 1) * spacing
+    gx, gy, gz = np.meshgrid(r, r, r, indexing="ij")
+    dist = np.sqrt(gx**2 + gy**2 + gz**2).ravel()
+    s = sum(W(float(q), float(h)) for q in dist if q < h)
+    return float(rho0) / s
+
+
+class Simulation:
+    """A fluid simulation built from a scene.
+
+    Parameters
+    ----------
+    scene : rheosph.scene.Scene
+        Validated scene (``rheosph.load_scene``).
+
+    Attributes
+    ----------
+    particles : ParticleState
+        Fluid particle fields (numpy arrays; ``x``, ``v``, ``rho``, ``p``, ``mu``, ``gamma_dot``).
+    boundary : BoundaryState
+        Static boundary particles (``x``, ``volume``, ``psi``).
+    time : float
+        Simulated time [s].
+    step_count : int
+        Steps taken.
+    stats : list of StepStats
+        One record per step.
+    """
+
+    def __init__(self, scene):
+        self.scene = scene
+        init = build_particles(scene)
+        pc = scene.particles
+        self.spacing = float(pc.spacing)
+        self.h = float(pc.h)
+        self.rho0 = float(scene.material.density)
+        kernel = get_kernel(pc.kernel)
+        self.mass = lattice_mass(self.rho0, self.spacing, self.h, kernel[0])
+
+        periodic = tuple(bool(p) for p in getattr(scene.domain, "periodic", (False, False, False))) \
+            if scene.domain is not None else (False, False, False)
+        self.domain = (np.asarray(init.domain_min, float), np.asarray(init.domain_max, float), periodic)
+        grid = Grid.build(self.domain[0], self.domain[1], self.h, periodic)
+        search = NeighborSearch(grid, init.boundary_x, self.h)
+        vol = boundary_volumes(search.xb, search.boundary_self(), self.h, kernel[0], grid.period)
+        # Box walls continue the fluid lattice with enough layers to fill the kernel support, so
+        # their particles get the fluid's lattice volume m / rho0: a fluid particle at a flat wall
+        # (or in a corner) then sees a complete lattice and starts at exactly rho0. Akinci's
+        # 1 / sum W (kept for sampled meshes) over-weights thin multi-layer walls.
+        lattice_wall = np.isin(init.boundary_object,
+                               [k for k, b in enumerate(scene.boundary) if b.type == "box"])
+        vol[lattice_wall] = self.mass / self.rho0
+        self.boundary = BoundaryState(search.xb, vol, self.rho0 * vol)
+
+        self.particles = ParticleState(init.fluid_x, init.fluid_v, self.rho0)
+        self.particles.mu[:] = scene.material.dynamic_viscosity()
+
+        pr = scene.pressure
+        pressure = PressureProjection(pr.eta, pr.min_iterations, pr.max_iterations, pr.warm_start,
+                                      divergence=True)
+        viscosity = ExplicitViscosity(wall=1.0)
+        accel = np.asarray(scene.forces.gravity, float) + np.asarray(scene.forces.body_acceleration, float)
+        self._stepper = Stepper(search, self.boundary, kernel, self.h, self.mass, self.rho0, accel,
+                                pressure, viscosity, self.domain, scene.neighbors.sort_every)
+
+        tc = scene.time
+        self._fixed = tc.mode == "fixed"
+        self._dt_max = float(tc.dt_max)
+        mu_max = float(np.max(self.particles.mu)) if self.particles.n else 0.0
+        self._dt_max = min(self._dt_max, viscous_dt_limit(self.h, self.rho0, mu_max))
+        self._dt = float(tc.dt) if self._fixed else min(float(tc.dt), self._dt_max)
+        self.time = 0.0
+        self.step_count = 0
+        self.stats = []
+
+    @property
+    def dt(self) -> float:
+        """Size of the next step [s]."""
+        return self._dt
+
+    def step(self):
+        """Advance one step; return its StepStats. Raises SimulationError on failure."""
+        st = self._stepper.step(self.particles, self._dt, self.step_count, self.time)
+        self.time = st.t
+        self.step_count += 1
+        self.stats.append(st)
+        if not self._fixed:
+            tc = self.scene.time
+            self._dt = cfl_time_step(self.particles.v, self.spacing, tc.cfl, tc.dt_min, self._dt_max)
+        return st
+
+    def run(self, until=None, callbacks=()):
+        """Step until simulated time ``until`` [s] (default: the scene's time.end).
+
+        Each ``callback(sim, stats)`` is called after every step. In adaptive mode the
+        last step is shortened to land on ``until``.
+        """
+        end = float(self.scene.time.end if until is None else until)
+        tol = 1e-9 * max(self._dt, 1e-12)
+        while self.time < end - tol:
+            if not self._fixed and self.time + self._dt > end:
+                self._dt = end - self.time
+            st = self.step()
+            for cb in callbacks:
+                cb(self, st)
+        return self

@@ -1,0 +1,154 @@
+"""One time step in the order of the paper's Algorithm 2, and the step-size rule.
+
+neighbours -> density and alpha_i (Eq. 6, 21) -> v* = v + dt a_ext (Eq. 11)
+-> pressure projection (Algorithm 1) -> viscosity (Sec. 5 / Eq. 10)
+-> x(t+dt) = x + dt v(t+dt) (symplectic Euler) -> checks and statistics.
+"""
+
+import math
+import time
+
+import numpy as np
+
+from .diagnostics import StepStats, check_particles, kinetic_energy
+from .errors import SimulationError
+from .neighbors import Grid, bin_points, morton_order, query
+from .sph import Discretisation, density_alpha
+
+
+class NeighborSearch:
+    """Fluid-fluid and fluid-boundary neighbour lists on a fixed grid.
+
+    Static boundary particles are binned once; the fluid is re-binned every step.
+    """
+
+    def __init__(self, grid: Grid, xb: np.ndarray, h: float):
+        self.grid = grid
+        self.h = float(h)
+        self.xb = np.ascontiguousarray(xb, dtype=np.float64).reshape(-1, 3)
+        self.boundary_cells = bin_points(self.xb, grid)
+
+    def boundary_self(self):
+        """Boundary-boundary lists (self included), for the boundary volumes."""
+        return query(self.xb, self.xb, self.boundary_cells, self.grid, self.h)
+
+    def update(self, x: np.ndarray):
+        """Return (fluid-fluid, fluid-boundary) NeighborLists for positions ``x``."""
+        cells = bin_points(x, self.grid)
+        ff = query(x, x, cells, self.grid, self.h)
+        fb = query(x, self.xb, self.boundary_cells, self.grid, self.h)
+        return ff, fb
+
+    def sort_order(self, x: np.ndarray) -> np.ndarray:
+        """Z-order permutation of the fluid particles."""
+        return morton_order(x, self.grid)
+
+
+def cfl_time_step(v: np.ndarray, spacing: float, cfl: float, dt_min: float, dt_max: float) -> float:
+    """dt = cfl * spacing / max|v| clamped to [dt_min, dt_max] [s]."""
+    vmax = math.sqrt(float(np.max(np.einsum("ij,ij->i", v, v)))) if v.shape[0] else 0.0
+    dt = cfl * spacing / vmax if vmax > 0.0 else dt_max
+    return min(max(dt, dt_min), dt_max)
+
+
+class Stepper:
+    """Advances a ParticleState by one step with the given solvers.
+
+    Parameters
+    ----------
+    search : NeighborSearch
+    boundary : rheosph.state.BoundaryState
+    kernel : (W, dW) device functions
+    h : float, support radius [m]
+    m : float, fluid particle mass [kg]
+    rho0 : float, rest density [kg/m^3]
+    accel : (3,) external acceleration, gravity plus body acceleration [m/s^2]
+    pressure : pressure solver with ``solve(d, rho, alpha, v, p, dt, rho0)``
+    viscosity : viscosity solver with ``apply(d, v, rho, mu, gamma_dot, dt)``
+    domain : (lo, hi, periodic) for the failure checks
+    sort_every : int, steps between Z-order re-sorts (0 = never)
+    """
+
+    def __init__(self, search, boundary, kernel, h, m, rho0, accel, pressure, viscosity, domain, sort_every):
+        self.search = search
+        self.boundary = boundary
+        self.W, self.dW = kernel
+        self.h = float(h)
+        self.m = float(m)
+        self.rho0 = float(rho0)
+        self.accel = np.asarray(accel, dtype=np.float64)
+        self.pressure = pressure
+        self.viscosity = viscosity
+        self.lo, self.hi, self.periodic = domain
+        self.period = search.grid.period
+        self.sort_every = int(sort_every)
+        self._alpha = np.zeros(0)
+
+    def discretise(self, state) -> Discretisation:
+        """Neighbour lists for the current positions, bundled for the operators."""
+        ff, fb = self.search.update(state.x)
+        b = self.boundary
+        return Discretisation(state.x, b.x, ff.start, ff.idx, fb.start, fb.idx, self.m, b.psi, b.volume,
+                              self.h, self.W, self.dW, self.period)
+
+    def step(self, state, dt: float, index: int, t: float) -> StepStats:
+        """Advance ``state`` in place from time t to t + dt [s]; return the step's statistics."""
+        w0 = time.perf_counter()
+        timings = {}
+
+        # --- neighbourhoods (compact hashing), with a Z-order re-sort every few steps
+        if self.sort_every and index % self.sort_every == 0:
+            state.permute(self.search.sort_order(state.x))
+        d = self.discretise(state)
+        w1 = time.perf_counter()
+        timings["neighbors"] = w1 - w0
+
+        # --- density (Eq. 6) and the factor alpha_i (Eq. 21), precomputed once per step
+        if self._alpha.shape[0] != state.n:
+            self._alpha = np.zeros(state.n)
+        density_alpha(d.x, d.xb, *d.fluid_lists, d.m, d.psi_b, d.h, d.W, d.dW, d.period, state.rho, self._alpha)
+        w2 = time.perf_counter()
+        timings["density"] = w2 - w1
+
+        # --- divergence-free velocity (DFSPH; paper addition, see PressureProjection.solve_divergence)
+        if getattr(self.pressure, "divergence", False):
+            self.pressure.solve_divergence(d, state.rho, self._alpha, state.v, dt, self.rho0)
+
+        # --- first intermediate velocity v* from the external forces (Eq. 11)
+        state.v += dt * self.accel
+
+        # --- pressure projection (Algorithm 1): v* -> v**
+        proj = self.pressure.solve(d, state.rho, self._alpha, state.v, state.p, dt, self.rho0)
+        w3 = time.perf_counter()
+        timings["pressure"] = w3 - w2
+
+        # --- viscosity (Sec. 5): v** -> v(t + dt)
+        vis_it, vis_res = self.viscosity.apply(d, state.v, state.rho, state.mu, state.gamma_dot, dt)
+        w4 = time.perf_counter()
+        timings["viscosity"] = w4 - w3
+
+        # --- positions (symplectic Euler), wrapped on periodic axes
+        state.x += dt * state.v
+        for a in range(3):
+            if self.periodic[a]:
+                state.x[:, a] = self.lo[a] + np.mod(state.x[:, a] - self.lo[a], self.hi[a] - self.lo[a])
+
+        problem = check_particles(state.x, state.v, self.lo, self.hi, self.periodic)
+        if problem is not None:
+            raise SimulationError(index, t, problem)
+        ke = kinetic_energy(self.m, state.v)
+        w5 = time.perf_counter()
+        timings["rest"] = w5 - w4
+        return StepStats(
+            step=index,
+            t=t + dt,
+            dt=dt,
+            pressure_iterations=proj.iterations,
+            density_error_avg=proj.density_error_avg,
+            density_error_max=proj.density_error_max,
+            viscosity_iterations=vis_it,
+            viscosity_residual=vis_res,
+            kinetic_energy=ke,
+            wall_time=w5 - w0,
+            timings=timings,
+        )

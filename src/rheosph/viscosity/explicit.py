@@ -1,0 +1,69 @@
+"""Explicit viscous update v <- v + dt (1/rho) div(mu gamma(v)) (paper Eq. 10).
+
+Stable only for dt below the viscous limit dt < C rho h^2 / mu (``viscous_dt_limit``).
+"""
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from .._numba import PARALLEL
+from ..sph import strain_rate, viscous_accel
+
+
+@njit(**PARALLEL)
+def stress_from_strain(gamma, mu, sigma, gamma_dot):
+    """sigma = mu gamma (6-vectors) and gamma_dot = sqrt(gamma : gamma) [1/s]."""
+    for i in prange(gamma.shape[0]):
+        g0 = gamma[i, 0]
+        g1 = gamma[i, 1]
+        g2 = gamma[i, 2]
+        g3 = gamma[i, 3]
+        g4 = gamma[i, 4]
+        g5 = gamma[i, 5]
+        gamma_dot[i] = math.sqrt(g0 * g0 + g1 * g1 + g2 * g2 + 2.0 * (g3 * g3 + g4 * g4 + g5 * g5))
+        for c in range(6):
+            sigma[i, c] = mu[i] * gamma[i, c]
+
+
+def viscous_dt_limit(h, rho0, mu_max, factor=0.1):
+    """Largest stable explicit step [s]: factor * rho0 h^2 / mu_max (inf for mu_max = 0)."""
+    if mu_max <= 0.0:
+        return math.inf
+    return factor * rho0 * h * h / mu_max
+
+
+class ExplicitViscosity:
+    """Explicit viscous step with a constant dynamic viscosity field mu [Pa s].
+
+    Parameters
+    ----------
+    wall : float
+        Wall friction factor: 1 = no-slip walls, 0 = walls exert no viscous force.
+    """
+
+    def __init__(self, wall=1.0):
+        self.wall = float(wall)
+        self._n = -1
+
+    def _scratch(self, n):
+        if n != self._n:
+            self._gamma = np.zeros((n, 6))
+            self._sigma = np.zeros((n, 6))
+            self._acc = np.zeros((n, 3))
+            self._n = n
+
+    def apply(self, d, v, rho, mu, gamma_dot, dt):
+        """Update ``v`` in place; write the shear rate ``gamma_dot`` [1/s] in place.
+
+        Returns ``(iterations, residual)`` = (0, 0.0): nothing is solved.
+        """
+        self._scratch(d.n)
+        strain_rate(d.x, v, rho, d.xb, *d.fluid_lists, d.m, d.vol_b, self.wall, d.h, d.dW, d.period, self._gamma)
+        stress_from_strain(self._gamma, mu, self._sigma, gamma_dot)
+        if np.any(mu):
+            viscous_accel(d.x, rho, self._sigma, d.xb, *d.fluid_lists, d.m, d.vol_b, self.wall, d.h, d.dW,
+                          d.period, self._acc)
+            v += dt * self._acc
+        return 0, 0.0
