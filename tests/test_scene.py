@@ -56,11 +56,11 @@ def scene_error(source, overrides=None) -> str:
 # --------------------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("name, n_fluid", [("default", 4096), ("dam-break", 8000)])
-def test_builtin_scenes_load_and_build(name, n_fluid):
+@pytest.mark.parametrize("name, n_fluid, end", [("default", 4096, 0.5), ("dam-break", 8000, 1.0)])
+def test_builtin_scenes_load_and_build(name, n_fluid, end):
     scene = load_scene(name)
     assert isinstance(scene, Scene)
-    assert scene.time.end == 1.0 and scene.time.mode == "adaptive"
+    assert scene.time.end == end and scene.time.mode == "adaptive"
     assert scene.material.kinematic_viscosity() == pytest.approx(1e-6)
     parts = build_particles(scene)
     assert isinstance(parts, InitialParticles)
