@@ -9,6 +9,7 @@ import numpy as np
 from numba import njit, prange
 
 from .._numba import PARALLEL
+from ..rheology.shear import frob6
 from ..sph import strain_rate, viscous_accel
 
 
@@ -16,13 +17,7 @@ from ..sph import strain_rate, viscous_accel
 def stress_from_strain(gamma, mu, sigma, gamma_dot):
     """sigma = mu gamma (6-vectors) and gamma_dot = sqrt(gamma : gamma) [1/s]."""
     for i in prange(gamma.shape[0]):
-        g0 = gamma[i, 0]
-        g1 = gamma[i, 1]
-        g2 = gamma[i, 2]
-        g3 = gamma[i, 3]
-        g4 = gamma[i, 4]
-        g5 = gamma[i, 5]
-        gamma_dot[i] = math.sqrt(g0 * g0 + g1 * g1 + g2 * g2 + 2.0 * (g3 * g3 + g4 * g4 + g5 * g5))
+        gamma_dot[i] = frob6(gamma[i, 0], gamma[i, 1], gamma[i, 2], gamma[i, 3], gamma[i, 4], gamma[i, 5])
         for c in range(6):
             sigma[i, c] = mu[i] * gamma[i, c]
 
