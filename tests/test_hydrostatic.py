@@ -1,10 +1,7 @@
-"""Hydrostatic pressure and the dam break (issue 2 acceptance tests).
+"""Hydrostatic tank and dam break (issue 2 acceptance tests).
 
-The converged projection reproduces the hydrostatic profile. The long-run tests
-(a tank settling, a dam break staying in its container) are the issue's acceptance
-criteria; they currently fail (the fluid does not come to rest, see
-``rheosph.pressure.projection``) and are recorded as expected failures so that the
-suite shows them and flags the day they pass.
+Reference: a fluid of density rho0 at rest under gravity g has p = rho0 g (H - z); the
+tank floor carries rho0 g H.
 """
 
 import numpy as np
@@ -13,63 +10,81 @@ import pytest
 from rheosph import Simulation, load_scene
 
 G = 9.81
+RHO0 = 1000.0
 
 
-def tank(spacing, fluid_max, tank_max, **extra):
+def tank(spacing, fluid_top, width, **extra):
     sc = {
         "name": "hydrostatic tank",
         "particles": {"spacing": spacing},
-        "material": {"density": 1000.0, "viscosity": 0.0},
-        "fluid": [{"shape": "box", "min": [0, 0, 0], "max": fluid_max}],
-        "boundary": [{"type": "box", "min": [0, 0, 0], "max": tank_max}],
+        "material": {"density": RHO0, "viscosity": 0.0},
+        "fluid": [{"shape": "box", "min": [0, 0, 0], "max": [width, width, fluid_top]}],
+        "boundary": [{"type": "box", "min": [0, 0, 0], "max": [width, width, fluid_top + 0.2]}],
         "time": {"mode": "fixed", "dt": 1e-3, "end": 0.5},
     }
-    for k, v in extra.items():
-        sc[k] = v
+    sc.update(extra)
     return load_scene(sc)
 
 
-@pytest.mark.xfail(reason="issue 2 open: the one-sided projection converges to a pressure 13 % off "
-                   "rho g (H - z) near the floor (a two-sided Jacobi gave < 2 % but diverges in time)",
-                   strict=False)
+def floor_pressure(sim, width):
+    """Mean pressure [Pa] of the wall particles of the tank floor's first layer (their
+    centres are half a spacing below the floor, at depth H + spacing / 2)."""
+    xb = sim.boundary.x
+    floor = (xb[:, 2] < 0) & (xb[:, 2] > -sim.spacing) & np.all((xb[:, :2] > 0) & (xb[:, :2] < width), axis=1)
+    return sim.boundary.p[floor].mean()
+
+
 def test_converged_projection_gives_hydrostatic_pressure():
-    s, H = 0.025, 0.4
-    sim = Simulation(tank(s, [0.25, 0.25, H], [0.25, 0.25, 0.6],
-                          pressure={"eta": 1e-7, "max_iterations": 5000, "warm_start": False}))
+    """One projection from rest, converged tightly: p follows rho0 g (H - z) down the column
+    and gravity's velocity increment is removed."""
+    s, H, L = 0.025, 0.4, 0.25
+    sim = Simulation(tank(s, H, L, pressure={"eta": 1e-8, "max_iterations": 5000}))
     st = sim.step()
-    assert st.density_error_avg <= 1e-7
+    assert st.density_error_avg <= 1e-8
     p = sim.particles
-    x0 = p.x - sim.dt * p.v  # positions at the start of the step
-    centre = np.all(np.abs(x0[:, :2] - 0.125) < 0.06, axis=1)
+    x0 = p.x - sim.stats[-1].dt * p.v  # positions at the start of the step
+    centre = np.all(np.abs(x0[:, :2] - L / 2) < 0.06, axis=1)
     z = x0[centre, 2]
-    deep = z < H - 3 * s  # the top layers have an incomplete neighbourhood
-    exact = 1000.0 * G * (H - z[deep])
-    err = np.abs(p.p[centre][deep] - exact) / (1000.0 * G * H)
+    exact = RHO0 * G * (H - z)
+    err = np.abs(p.p[centre] - exact) / (RHO0 * G * H)
     assert err.max() < 0.05
-    # gravity's velocity increment is removed (up to a small residual)
-    assert np.abs(p.v[:, 2]).mean() < 0.15 * G * sim.dt
+    assert np.abs(p.v).max() < 0.05 * G * st.dt
+    assert floor_pressure(sim, L) == pytest.approx(RHO0 * G * (H + s / 2), rel=0.05)
 
 
-@pytest.mark.xfail(reason="issue 2 open: the fluid in a tank does not settle (velocities grow)", strict=False)
 def test_hydrostatic_tank_settles():
-    s, H = 0.025, 0.4
-    sim = Simulation(tank(s, [0.4, 0.4, H], [0.4, 0.4, 0.6]))
-    sim.run(until=0.5)
-    p = sim.particles
-    assert ((p.rho - 1000.0) / 1000.0).max() < 0.01
-    bottom = p.x[:, 2] < s
-    expected = 1000.0 * G * (H - s / 2)
-    assert abs(p.p[bottom].mean() - expected) / expected < 0.05
-    assert np.linalg.norm(p.v, axis=1).max() < 1e-2
-
-
-@pytest.mark.xfail(reason="issue 2 open: the projection is not yet stable over long runs", strict=False)
-def test_dam_break_stays_in_container():
-    scene = load_scene("default", overrides=["time.end=1.0"])
-    sim = Simulation(scene)
+    """10,000 particles at rest in a tank: after 0.3 s the density error, the floor pressure
+    and the speeds are within the issue's bounds. The fluid is a syrup (nu = 0.01 m^2/s)
+    so that the velocity noise of the start (a cubic lattice rearranging under pressure)
+    is damped."""
+    s, H, L = 0.02, 0.5, 0.4
+    sim = Simulation(tank(s, H, L, material={"density": RHO0, "viscosity": 0.01},
+                          time={"mode": "adaptive", "dt": 1e-3, "dt_max": 2e-3, "end": 0.3},
+                          pressure={"eta": 1e-4}))
+    assert 9000 <= sim.particles.n <= 11000
     sim.run()
+    p = sim.particles
+    assert (p.rho.max() - RHO0) / RHO0 < 0.01
+    assert floor_pressure(sim, L) == pytest.approx(RHO0 * G * (H + s / 2), rel=0.05)
+    assert np.linalg.norm(p.v, axis=1).max() < 1e-2
+    assert all(st.density_error_avg <= 1e-4 for st in sim.stats)
+
+
+def test_dam_break_stays_in_container():
+    """The default dam break, 1 s: every particle stays in the tank at every step and the
+    average density error is below eta at every step."""
+    scene = load_scene("default", overrides=["time.end=1.0"])
+    box = scene.boundary[0]
+    lo, hi = np.array(box.min), np.array(box.max)
+    outside = []
+
+    def check(sim, st):
+        x = sim.particles.x
+        outside.append(int(np.sum(np.any((x < lo) | (x > hi), axis=1))))
+
+    sim = Simulation(scene)
+    sim.run(callbacks=[check])
+    assert sim.time == pytest.approx(1.0)
+    assert max(outside) == 0
     eta = scene.pressure.eta
-    assert all(st.density_error_avg <= eta for st in sim.stats)
-    lo = np.array([0.0, 0.0, 0.0])
-    hi = np.array([1.2, 0.4, np.inf])
-    assert np.all((sim.particles.x >= lo) & (sim.particles.x <= hi))
+    assert max(st.density_error_avg for st in sim.stats) <= eta

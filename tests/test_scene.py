@@ -56,7 +56,7 @@ def scene_error(source, overrides=None) -> str:
 # --------------------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("name, n_fluid, end", [("default", 4096, 0.5), ("dam-break", 8000, 1.0)])
+@pytest.mark.parametrize("name, n_fluid, end", [("default", 4096, 1.0), ("dam-break", 8000, 1.0)])
 def test_builtin_scenes_load_and_build(name, n_fluid, end):
     scene = load_scene(name)
     assert isinstance(scene, Scene)
@@ -114,7 +114,7 @@ def test_override_value_types_and_list_index():
         "time.end=2",                      # int -> float
         "pressure.eta=1e-4",
         "pressure.max_iterations=50",
-        "pressure.warm_start=false",       # bool
+        "pressure.warm_start=true",        # bool
         "particles.kernel=wendland_c2",    # bare word -> string
         "name='my run'",                   # TOML string
         "fluid.0.max=[0.2, 0.4, 0.4]",     # list value, list index
@@ -123,7 +123,7 @@ def test_override_value_types_and_list_index():
     ])
     assert scene.time.end == 2.0 and isinstance(scene.time.end, float)
     assert scene.pressure.eta == 1e-4 and scene.pressure.max_iterations == 50
-    assert scene.pressure.warm_start is False
+    assert scene.pressure.warm_start is True
     assert scene.particles.kernel == "wendland_c2"
     assert scene.name == "my run"
     assert scene.fluid[0].max == (0.2, 0.4, 0.4)

@@ -8,7 +8,8 @@ import pytest
 from naive import cubic_W_np, lattice, pairwise_density
 from rheosph.kernels import KERNELS
 from rheosph.neighbors import Grid, bin_points, query
-from rheosph.sph import Discretisation, density_alpha, density_change, pressure_accel, strain_rate, viscous_accel
+from rheosph.sph import (Discretisation, density_alpha, divergence_all, pressure_accel_walls, strain_rate,
+                         viscous_accel, wall_diagonal)
 
 W, dW = KERNELS["cubic_spline"]
 
@@ -21,8 +22,10 @@ def make(x, xb=None, h=0.1, m=1.0, psi=None, periodic=(False, False, False), lo=
     grid = Grid.build(lo, hi, h, periodic)
     ff = query(x, x, bin_points(x, grid), grid, h)
     fb = query(x, xb, bin_points(xb, grid), grid, h)
+    bf = query(xb, x, bin_points(x, grid), grid, h)
     psi = np.ones(len(xb)) if psi is None else psi
-    return Discretisation(x, xb, ff.start, ff.idx, fb.start, fb.idx, m, psi, psi / 1000.0, h, W, dW, grid.period)
+    return Discretisation(x, xb, ff.start, ff.idx, fb.start, fb.idx, m, psi, psi / 1000.0, h, W, dW, grid.period,
+                          bf.start, bf.idx)
 
 
 def test_density_matches_pairwise_sum_with_boundary():
@@ -51,8 +54,7 @@ def test_density_matches_pairwise_sum_with_boundary():
             r = np.linalg.norm(xib)
             if 0 < r < 0.12:
                 gb += psi[b] * dW(r, 0.12) / r * xib
-        # walls mirror the pressure of i: the diagonal is (g_f + g_b).(g_f + 2 g_b) + sum |m gradW|^2
-        assert alpha[i] == pytest.approx(rho[i] / (max((g + gb) @ (g + 2 * gb), 0.0) + sq), rel=1e-10)
+        assert alpha[i] == pytest.approx(rho[i] / ((g + gb) @ (g + gb) + sq), rel=1e-10)
 
 
 def test_pressure_forces_conserve_linear_and_angular_momentum():
@@ -62,7 +64,7 @@ def test_pressure_forces_conserve_linear_and_angular_momentum():
     rho = rng.uniform(900, 1100, 800)
     kappa = rng.uniform(0, 50, 800)
     a = np.zeros((800, 3))
-    pressure_accel(d.x, rho, kappa, d.xb, *d.fluid_lists, d.m, d.psi_b, d.h, dW, d.period, a)
+    pressure_accel_walls(d.x, kappa / rho, np.zeros(0), d.xb, *d.fluid_lists, d.m, d.psi_b, d.h, dW, d.period, a)
     F = d.m * a
     scale = np.abs(F).max()
     assert scale > 0
@@ -128,10 +130,54 @@ def test_viscous_operator_is_symmetric_under_mass_inner_product():
         assert np.sum(u * B(u)) > 0
 
 
-def test_density_change_of_uniform_translation_is_zero():
+def test_divergence_of_uniform_translation_is_zero():
     x = lattice(8, 0.05)
     d = make(x, h=0.1, m=0.125)
     v = np.tile([0.3, -1.0, 2.0], (len(x), 1))
-    out = np.zeros(len(x))
-    density_change(d.x, v, d.xb, *d.fluid_lists, d.m, d.psi_b, d.h, dW, d.period, out)
+    out, outb = np.zeros(len(x)), np.zeros(0)
+    divergence_all(d.x, v, d.xb, *d.fluid_lists, d.bf_start, d.bf_idx, d.m, d.psi_b, d.h, dW, d.period, out, outb)
     np.testing.assert_allclose(out, 0.0, atol=1e-9)
+
+
+def _walled_cloud(seed):
+    rng = np.random.default_rng(seed)
+    x = rng.uniform(0, 0.5, (400, 3))
+    g = (np.arange(12) + 0.5) / 24
+    X, Y = np.meshgrid(g, g, indexing="ij")
+    xb = np.stack([X.ravel(), Y.ravel(), np.full(X.size, -0.02)], 1)
+    psi = rng.uniform(0.5, 1.5, len(xb))
+    return rng, make(x, xb, h=0.1, m=0.9, psi=psi)
+
+
+def test_pressure_update_is_the_transpose_of_the_density_prediction():
+    """<D v, pi> = <v, D^T pi> with a(pi) = -D^T pi, fluid and wall rows: the projection is
+    symmetric (the walls do not feed energy into the fluid)."""
+    rng, d = _walled_cloud(5)
+    nf, nb = d.n, d.xb.shape[0]
+    for _ in range(3):
+        v = rng.normal(size=(nf, 3))
+        pf, pb = rng.normal(size=nf), rng.normal(size=nb)
+        df, db = np.zeros(nf), np.zeros(nb)
+        divergence_all(d.x, v, d.xb, *d.fluid_lists, d.bf_start, d.bf_idx, d.m, d.psi_b, d.h, dW, d.period, df, db)
+        a = np.zeros((nf, 3))
+        pressure_accel_walls(d.x, pf, pb, d.xb, *d.fluid_lists, d.m, d.psi_b, d.h, dW, d.period, a)
+        lhs = df @ pf + db @ pb
+        assert np.abs(db).max() > 0  # the walls take part
+        assert lhs == pytest.approx(-np.sum(v * a), rel=1e-10)
+
+
+def test_diagonal_of_the_pressure_system():
+    """rho_i / alpha_i and wall_diagonal are the diagonal of D D^T (= |D^T e_a|^2)."""
+    _, d = _walled_cloud(6)
+    nf, nb = d.n, d.xb.shape[0]
+    rho, alpha = np.zeros(nf), np.zeros(nf)
+    density_alpha(d.x, d.xb, *d.fluid_lists, d.m, d.psi_b, d.h, W, dW, d.period, rho, alpha)
+    diag_b = np.zeros(nb)
+    wall_diagonal(d.x, d.xb, d.bf_start, d.bf_idx, d.m, d.h, dW, d.period, diag_b)
+    a = np.zeros((nf, 3))
+    for row in (0, 17, nf + 3, nf + 40):
+        e = np.zeros(nf + nb)
+        e[row] = 1.0
+        pressure_accel_walls(d.x, e[:nf], e[nf:], d.xb, *d.fluid_lists, d.m, d.psi_b, d.h, dW, d.period, a)
+        expected = rho[row] / alpha[row] if row < nf else diag_b[row - nf]
+        assert np.sum(a * a) == pytest.approx(expected, rel=1e-10)

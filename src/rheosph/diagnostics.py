@@ -24,6 +24,7 @@ class StepStats:
     viscosity_iterations: int = 0
     viscosity_residual: float = 0.0
     kinetic_energy: float = 0.0  #: [J]
+    confined: int = 0  #: particle coordinates the box-container fail-safe clamped this step
     wall_time: float = 0.0  #: [s]
     timings: dict = field(default_factory=dict)  #: phase -> wall seconds
 

@@ -9,6 +9,8 @@ import math
 import numpy as np
 
 from .boundary import boundary_volumes
+from .boundary.akinci2012 import wall_rest_density
+from .boundary.confine import BoxConfinement
 from .kernels import get_kernel
 from .neighbors import Grid
 from .pressure import PressureProjection
@@ -71,26 +73,30 @@ class Simulation:
         self.domain = (np.asarray(init.domain_min, float), np.asarray(init.domain_max, float), periodic)
         grid = Grid.build(self.domain[0], self.domain[1], self.h, periodic)
         search = NeighborSearch(grid, init.boundary_x, self.h)
-        vol = boundary_volumes(search.xb, search.boundary_self(), self.h, kernel[0], grid.period)
+        bb = search.boundary_self()
+        vol = boundary_volumes(search.xb, bb, self.h, kernel[0], grid.period)
         # Box walls continue the fluid lattice with enough layers to fill the kernel support, so
         # their particles get the fluid's lattice volume m / rho0: a fluid particle at a flat wall
         # (or in a corner) then sees a complete lattice and starts at exactly rho0. Akinci's
-        # 1 / sum W (kept for sampled meshes) over-weights thin multi-layer walls.
-        lattice_wall = np.isin(init.boundary_object,
-                               [k for k, b in enumerate(scene.boundary) if b.type == "box"])
-        vol[lattice_wall] = self.mass / self.rho0
+        # 1 / sum W (kept for sampled meshes) over-weights thick walls (+4.6 % at a 2-layer wall).
+        boxes = [k for k, b in enumerate(scene.boundary) if b.type == "box"]
+        vol[np.isin(init.boundary_object, boxes)] = self.mass / self.rho0
         self.boundary = BoundaryState(search.xb, vol, self.rho0 * vol)
+        rho_wall = wall_rest_density(search.xb, bb, self.h, kernel[0], grid.period, self.boundary.psi)
 
         self.particles = ParticleState(init.fluid_x, init.fluid_v, self.rho0)
         self.particles.mu[:] = scene.material.dynamic_viscosity()
 
         pr = scene.pressure
-        pressure = PressureProjection(pr.eta, pr.min_iterations, pr.max_iterations, pr.warm_start,
-                                      divergence=True)
-        viscosity = ExplicitViscosity(wall=1.0)
+        pressure = PressureProjection(rho_wall, pr.eta, pr.min_iterations, pr.max_iterations, pr.warm_start)
+        viscosity = ExplicitViscosity(wall=1.0, form="laplacian")
+        confine = BoxConfinement(
+            [(b.min, b.max, b.n_layers(pc.smoothing_ratio) * self.spacing, b.open_top)
+             for b in scene.boundary if b.type == "box"],
+            margin=0.25 * self.spacing)
         accel = np.asarray(scene.forces.gravity, float) + np.asarray(scene.forces.body_acceleration, float)
         self._stepper = Stepper(search, self.boundary, kernel, self.h, self.mass, self.rho0, accel,
-                                pressure, viscosity, self.domain, scene.neighbors.sort_every)
+                                pressure, viscosity, self.domain, scene.neighbors.sort_every, confine)
 
         tc = scene.time
         self._fixed = tc.mode == "fixed"

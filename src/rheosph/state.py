@@ -93,11 +93,18 @@ class BoundaryState:
         V_b = 1 / sum_k W_bk [m^3].
     psi : (Nb,) float64
         rho0 * V_b [kg], the boundary particle's contribution to fluid density.
+    p : (Nb,) float64
+        Wall pressure [Pa] of the last projection (0 where no fluid covers the wall).
     """
 
     x: np.ndarray
     volume: np.ndarray
     psi: np.ndarray
+    p: np.ndarray = None
+
+    def __post_init__(self):
+        if self.p is None:
+            self.p = np.zeros(self.x.shape[0])
 
     @property
     def n(self) -> int:

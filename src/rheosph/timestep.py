@@ -33,11 +33,12 @@ class NeighborSearch:
         return query(self.xb, self.xb, self.boundary_cells, self.grid, self.h)
 
     def update(self, x: np.ndarray):
-        """Return (fluid-fluid, fluid-boundary) NeighborLists for positions ``x``."""
+        """Return the fluid-fluid, fluid-boundary and boundary-fluid NeighborLists for ``x``."""
         cells = bin_points(x, self.grid)
         ff = query(x, x, cells, self.grid, self.h)
         fb = query(x, self.xb, self.boundary_cells, self.grid, self.h)
-        return ff, fb
+        bf = query(self.xb, x, cells, self.grid, self.h)
+        return ff, fb, bf
 
     def sort_order(self, x: np.ndarray) -> np.ndarray:
         """Z-order permutation of the fluid particles."""
@@ -63,13 +64,16 @@ class Stepper:
     m : float, fluid particle mass [kg]
     rho0 : float, rest density [kg/m^3]
     accel : (3,) external acceleration, gravity plus body acceleration [m/s^2]
-    pressure : pressure solver with ``solve(d, rho, alpha, v, p, dt, rho0)``
+    pressure : pressure solver with ``prepare(d, rho, alpha, rho0)``, ``solve(d, rho, v, p, dt, rho0)``
+        and, when its ``divergence`` is set, ``solve_divergence(d, v, dt, rho0)``
     viscosity : viscosity solver with ``apply(d, v, rho, mu, gamma_dot, dt)``
     domain : (lo, hi, periodic) for the failure checks
     sort_every : int, steps between Z-order re-sorts (0 = never)
+    confine : callable ``confine(x, v) -> int`` applied after the position update, or None
     """
 
-    def __init__(self, search, boundary, kernel, h, m, rho0, accel, pressure, viscosity, domain, sort_every):
+    def __init__(self, search, boundary, kernel, h, m, rho0, accel, pressure, viscosity, domain, sort_every,
+                 confine=None):
         self.search = search
         self.boundary = boundary
         self.W, self.dW = kernel
@@ -83,13 +87,14 @@ class Stepper:
         self.period = search.grid.period
         self.sort_every = int(sort_every)
         self._alpha = np.zeros(0)
+        self.confine = confine
 
     def discretise(self, state) -> Discretisation:
         """Neighbour lists for the current positions, bundled for the operators."""
-        ff, fb = self.search.update(state.x)
+        ff, fb, bf = self.search.update(state.x)
         b = self.boundary
         return Discretisation(state.x, b.x, ff.start, ff.idx, fb.start, fb.idx, self.m, b.psi, b.volume,
-                              self.h, self.W, self.dW, self.period)
+                              self.h, self.W, self.dW, self.period, bf.start, bf.idx)
 
     def step(self, state, dt: float, index: int, t: float) -> StepStats:
         """Advance ``state`` in place from time t to t + dt [s]; return the step's statistics."""
@@ -107,18 +112,20 @@ class Stepper:
         if self._alpha.shape[0] != state.n:
             self._alpha = np.zeros(state.n)
         density_alpha(d.x, d.xb, *d.fluid_lists, d.m, d.psi_b, d.h, d.W, d.dW, d.period, state.rho, self._alpha)
+        self.pressure.prepare(d, state.rho, self._alpha, self.rho0)
         w2 = time.perf_counter()
         timings["density"] = w2 - w1
 
-        # --- divergence-free velocity (DFSPH; paper addition, see PressureProjection.solve_divergence)
-        if getattr(self.pressure, "divergence", False):
-            self.pressure.solve_divergence(d, state.rho, self._alpha, state.v, dt, self.rho0)
+        # --- divergence-free velocity (DFSPH; rheosph addition, see rheosph.pressure.projection)
+        if self.pressure.divergence:
+            self.pressure.solve_divergence(d, state.v, dt, self.rho0)
 
         # --- first intermediate velocity v* from the external forces (Eq. 11)
         state.v += dt * self.accel
 
         # --- pressure projection (Algorithm 1): v* -> v**
-        proj = self.pressure.solve(d, state.rho, self._alpha, state.v, state.p, dt, self.rho0)
+        proj = self.pressure.solve(d, state.rho, state.v, state.p, dt, self.rho0)
+        self.pressure.wall_pressure(self.boundary.p)
         w3 = time.perf_counter()
         timings["pressure"] = w3 - w2
 
@@ -127,8 +134,9 @@ class Stepper:
         w4 = time.perf_counter()
         timings["viscosity"] = w4 - w3
 
-        # --- positions (symplectic Euler), wrapped on periodic axes
+        # --- positions (symplectic Euler), kept inside box containers, wrapped on periodic axes
         state.x += dt * state.v
+        confined = self.confine(state.x, state.v) if self.confine is not None else 0
         for a in range(3):
             if self.periodic[a]:
                 state.x[:, a] = self.lo[a] + np.mod(state.x[:, a] - self.lo[a], self.hi[a] - self.lo[a])
@@ -149,6 +157,7 @@ class Stepper:
             viscosity_iterations=vis_it,
             viscosity_residual=vis_res,
             kinetic_energy=ke,
+            confined=confined,
             wall_time=w5 - w0,
             timings=timings,
         )

@@ -32,3 +32,22 @@ def boundary_volumes(xb: np.ndarray, nbrs, h: float, W, period) -> np.ndarray:
     if xb.shape[0]:
         _volumes(xb, nbrs.start, nbrs.idx, h, W, np.asarray(period, dtype=np.float64), out)
     return out
+
+
+@njit(**PARALLEL)
+def _wall_density(xb, start, idx, h, W, period, psi, out):
+    for b in prange(xb.shape[0]):
+        s = 0.0
+        for q in range(start[b], start[b + 1]):
+            k = idx[q]
+            dx, dy, dz, r = pair_vector(xb, b, xb, k, period)
+            s += psi[k] * W(r, h)
+        out[b] = s
+
+
+def wall_rest_density(xb: np.ndarray, nbrs, h: float, W, period, psi) -> np.ndarray:
+    """Wall-wall part of the wall particles' density, sum_k psi_k W_bk [kg/m^3]."""
+    out = np.zeros(xb.shape[0])
+    if xb.shape[0]:
+        _wall_density(xb, nbrs.start, nbrs.idx, h, W, np.asarray(period, dtype=np.float64), psi, out)
+    return out

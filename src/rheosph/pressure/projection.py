@@ -4,41 +4,42 @@ Y. Zhang, X. Ban, X. Wang, X. Liu, "A Symmetry Particle Method towards Implicit
 Non-Newtonian Fluids", Symmetry 9(2):26, 2017, doi:10.3390/sym9020026.
 
 The iteration is that of DFSPH's constant-density solver (Bender & Koschier 2015,
-doi:10.1145/2786784.2786796): the paper's alpha_i (Eq. 21) is DFSPH's factor,
-and its k_i is DFSPH's kappa_i = p_i / rho_i [m^2/s^2]. Each iteration
+doi:10.1145/2786784.2786796): the paper's alpha_i (Eq. 21) is DFSPH's factor, and its
+k_i is DFSPH's kappa_i = p_i / rho_i [m^2/s^2]. Each iteration
 
-1. predicts the density from the current velocities (Eq. 19),
-   rho*_i = rho_i + dt sum_j m (v_i - v_j) . gradW_ij (+ boundary),
-2. sets the stiffness increment k_i = (rho*_i - rho0) alpha_i / dt^2 (Eq. 21),
+1. predicts the density of every particle from the current velocities (Eq. 19),
+   rho*_a = rho_a + dt (D v)_a, with (D v)_a = sum_j m_j (v_a - v_j) . gradW_aj,
+2. gives each compressed particle the stiffness increment
+   k_a = (rho*_a - rho0) alpha_a / dt^2 (Eq. 21),
 3. applies the symmetric velocity update of Algorithm 1,
-   v_i -= dt sum_j m (k_i / rho_i + k_j / rho_j) gradW_ij,
+   v_i -= dt sum_j m_j (k_i / rho_i + k_j / rho_j) gradW_ij,
 
-until the average compression mean(max(rho* - rho0, 0)) / rho0 is below eta
-(and at least ``min_iterations`` updates were made).
+until the average compression mean(max(rho* - rho0, 0)) / rho0 over the fluid is below
+eta (and at least ``min_iterations`` updates were made).
 
 Paper deviation (signs): Eq. 20-21 write k_i = (rho0 - rho*_i) alpha_i / dt^2 together
 with the update v** = v* - dt sum(...). With gradW_ij pointing from i towards j
-(dW/dr < 0) a compressed particle (rho* > rho0) must be pushed along -gradW_ij,
-so the stiffness is (rho*_i - rho0) alpha_i / dt^2 >= 0.
+(dW/dr < 0) a compressed particle (rho* > rho0) must be pushed along -gradW_ij, so the
+stiffness is (rho*_i - rho0) alpha_i / dt^2 >= 0.
 
-Choices the paper leaves open:
+Additions (the paper is silent on walls and the free surface):
 
-* Free surface: only compression is corrected (increments >= 0, as in DFSPH), so the
-  fluid never pulls itself together by negative pressure.
-* Warm start: ``warm_start_factor`` (0.5) times the previous step's pressure
-  p_i = rho_i * sum k_i is applied first. With increments >= 0 a full warm start could
-  never lower the pressure again; the factor lets an excess decay.
-* Divergence solve (paper addition, DFSPH): before the external forces, the same
-  iteration removes the compressive velocity divergence (``solve_divergence``).
-* Walls mirror the pressure of the fluid particle (see ``sph.pressure_accel``).
-
-Known limitation (open, issue 2): in a hydrostatic tank the fluid does not come to
-rest: starting from a lattice at rest the velocities grow to O(1) m/s within a few
-hundred steps at the default tolerance (``tests/test_hydrostatic.py`` records this as
-an expected failure). A single tightly converged projection does give the hydrostatic
-pressure profile (within 2 % of rho g (H - z) in the column), so the operators are
-consistent; the step-to-step dynamics of the partially converged, one-sided iteration
-are not yet stable.
+* Wall particles are particles of the system: they have a predicted density and a
+  stiffness of their own (they do not move), and the velocity update is exactly the
+  transpose of the density prediction (``rheosph.sph.wall_pressure``). The symmetry
+  means the walls never feed kinetic energy into the fluid (a mirrored wall pressure,
+  p_b = p_i, did: a tank of fluid at rest gained energy step after step), and the walls'
+  own pressure supports a fluid particle whose neighbourhood they complete. A wall
+  particle takes part only where fluid covers it (``wall_coverage``).
+* Free surface: only compression is corrected (increments >= 0, as in DFSPH). Increments
+  of both signs made the unrelaxed iteration diverge near walls (measured).
+* Divergence solve (DFSPH): before the external forces, the same iteration without the
+  static density error removes the compressive velocity divergence. Without it the
+  loose tolerance lets a tank of fluid bounce on its floor.
+* Warm start (off by default): ``warm_start_factor`` times the previous pressure is
+  applied first. With increments >= 0 a full warm start could never lower the pressure
+  again; with the factor an excess decays. In a tank at rest it left more velocity noise
+  than a cold start (measured), hence the default.
 """
 
 from dataclasses import dataclass
@@ -47,7 +48,7 @@ import numpy as np
 from numba import njit, prange
 
 from .._numba import PARALLEL
-from ..sph import density_change, pressure_accel
+from ..sph import divergence_all, pressure_accel_walls, wall_density, wall_diagonal
 
 
 @dataclass(frozen=True)
@@ -55,118 +56,139 @@ class ProjectionResult:
     """Outcome of one projection."""
 
     iterations: int  #: velocity updates made
-    density_error_avg: float  #: mean relative compression of the final prediction
-    density_error_max: float  #: max relative compression of the final prediction
+    density_error_avg: float  #: mean relative compression of the final prediction (fluid)
+    density_error_max: float  #: max relative compression of the final prediction (fluid)
     converged: bool
 
 
 @njit(**PARALLEL)
-def _stiffness_increment(rho, drho, alpha, dt, rho0, err, dkappa):
-    """Compression err_i = max(rho*_i - rho0, 0) / rho0 of the predicted density
-    rho*_i = rho_i + dt drho_i, and the stiffness that removes it,
-    dkappa_i = max(rho*_i - rho0, 0) alpha_i / dt^2 (Eq. 21, sign corrected).
-
-    Only compression is corrected (as in DFSPH): increments are >= 0. Allowing
-    negative increments makes the unrelaxed Jacobi iteration diverge near walls
-    (measured), and relaxing it (omega = 0.5) converges far more slowly."""
+def _stiffness_increment(rho, drho, inv_diag, dt, rho0, err, dpi):
+    """err_a = max(rho*_a - rho0, 0) / rho0 with rho*_a = rho_a + dt drho_a, and the
+    increment of pi = k / rho = p / rho^2: dpi_a = max(rho*_a - rho0, 0) / (dt^2 diag_a)
+    (that is k_a = (rho*_a - rho0) alpha_a / dt^2 with alpha_a = rho_a / diag_a, Eq. 21)."""
     inv_dt2 = 1.0 / (dt * dt)
-    for i in prange(rho.shape[0]):
-        e = rho[i] + dt * drho[i] - rho0
+    for a in prange(rho.shape[0]):
+        e = rho[a] + dt * drho[a] - rho0
         if e > 0.0:
-            err[i] = e / rho0
-            dkappa[i] = e * alpha[i] * inv_dt2
+            err[a] = e / rho0
+            dpi[a] = e * inv_dt2 * inv_diag[a]
         else:
-            err[i] = 0.0
-            dkappa[i] = 0.0
+            err[a] = 0.0
+            dpi[a] = 0.0
 
 
 class PressureProjection:
-    """Per-particle-stiffness pressure projection; owns its scratch arrays.
+    """Algorithm 1 with a per-particle stiffness on the fluid and on the wall particles.
 
     Parameters
     ----------
+    rho_wall_static : (Nb,) float64
+        Wall-wall part of the wall particles' density, sum_k psi_k W_bk [kg/m^3].
     eta : float
         Tolerance on the average relative density error (paper: 0.01).
     min_iterations, max_iterations : int
         Bounds on the number of velocity updates per step (paper: at least 2).
     warm_start : bool
-        Start from the previous step's pressure.
+        Start from ``warm_start_factor`` times the previous step's pressure.
+    divergence : bool
+        Also remove the compressive velocity divergence before the external forces.
+    wall_coverage : float
+        A wall particle takes part when the fluid part of its density is at least this
+        fraction of rho0 (wall particles in the thick corners of a container have a
+        wall-only density close to rho0 and would otherwise demand pressure at the
+        waterline and fling the surface particles next to them off the wall).
     """
 
-    def __init__(self, eta=1e-3, min_iterations=2, max_iterations=100, warm_start=True, warm_start_factor=0.5, divergence=True):
+    def __init__(self, rho_wall_static, eta=1e-3, min_iterations=2, max_iterations=100, warm_start=False,
+                 warm_start_factor=0.5, divergence=True, wall_coverage=0.08):
+        self.rho_wall_static = np.ascontiguousarray(rho_wall_static, dtype=np.float64)
         self.eta = float(eta)
         self.min_iterations = int(min_iterations)
         self.max_iterations = int(max_iterations)
         self.warm_start = bool(warm_start)
         self.warm_start_factor = float(warm_start_factor)
         self.divergence = bool(divergence)
+        self.wall_coverage = float(wall_coverage)
+        self.pi_wall = np.zeros(self.rho_wall_static.shape[0])
         self._n = -1
 
-    def _scratch(self, n):
-        if n != self._n:
-            self._kappa = np.zeros(n)
-            self._dkappa = np.zeros(n)
-            self._drho = np.zeros(n)
-            self._err = np.zeros(n)
-            self._acc = np.zeros((n, 3))
-            self._rho_ref = np.zeros(n)
-            self._n = n
+    def prepare(self, d, rho, alpha, rho0):
+        """Per-step set-up: wall densities and the diagonal (alpha) of every row.
+        Called once per step, before ``solve_divergence`` and ``solve``."""
+        nf, nb = d.n, d.xb.shape[0]
+        if nf != self._n:
+            for name, shape in (("_pi", nf + nb), ("_dpi", nf + nb), ("_drho", nf + nb), ("_err", nf + nb),
+                                ("_rho", nf + nb), ("_ref", nf + nb), ("_inv_diag", nf + nb),
+                                ("_pi_div", nf + nb)):
+                setattr(self, name, np.zeros(shape))
+            self._acc = np.zeros((nf, 3))
+            self._n = nf
+        self._rho[:nf] = rho
+        self._pi_div[:] = 0.0
+        wall_density(d.x, d.xb, d.bf_start, d.bf_idx, d.m, d.h, d.W, d.period, self.rho_wall_static,
+                     self._rho[nf:])
+        # fluid rows: 1 / diag = alpha / rho
+        np.divide(alpha, rho, out=self._inv_diag[:nf])
+        diag_b = np.zeros(nb)
+        wall_diagonal(d.x, d.xb, d.bf_start, d.bf_idx, d.m, d.h, d.dW, d.period, diag_b)
+        covered = (self._rho[nf:] - self.rho_wall_static) >= self.wall_coverage * rho0
+        ok = covered & (diag_b > 0.0)
+        self._inv_diag[nf:] = np.where(ok, 1.0 / np.where(ok, diag_b, 1.0), 0.0)
 
-    def solve(self, d, rho, alpha, v, p, dt, rho0) -> ProjectionResult:
-        """Correct the velocities ``v`` (N,3) [m/s] in place so the predicted density
-        stays within ``eta`` of ``rho0`` [kg/m^3]; write the pressure ``p`` [Pa] in place.
+    def wall_pressure(self, out):
+        """Write the wall particles' pressure p_b = pi_b rho_b^2 [Pa] of the last solve into ``out``."""
+        nf = self._n
+        np.multiply(self.pi_wall + self._pi_div[nf:], self._rho[nf:] ** 2, out=out)
 
-        Parameters
-        ----------
-        d : rheosph.sph.Discretisation
-        rho, alpha : (N,) summation density [kg/m^3] and factor alpha_i [m^5/kg]
-        v : (N,3) predicted velocities v* (in), v** (out) [m/s]
-        p : (N,) previous pressure (warm start, in), new pressure (out) [Pa]
-        dt : float, time step [s]
-        rho0 : float, rest density [kg/m^3]
-        """
-        self._scratch(d.n)
-        kappa = self._kappa
-        if self.warm_start:
-            np.divide(p, rho, out=kappa)
-            kappa *= self.warm_start_factor
-            pressure_accel(d.x, rho, kappa, *self._args(d), self._acc)
-            v += dt * self._acc
-        else:
-            kappa[:] = 0.0
-        res = self._iterate(d, rho, rho, alpha, v, dt, rho0, kappa, self.eta)
-        np.multiply(rho, kappa, out=p)
-        return res
+    def _accel(self, d, pi):
+        nf = d.n
+        pressure_accel_walls(d.x, pi[:nf], pi[nf:], d.xb, d.ff_start, d.ff_idx, d.fb_start, d.fb_idx, d.m,
+                             d.psi_b, d.h, d.dW, d.period, self._acc)
+        return self._acc
 
-    def solve_divergence(self, d, rho, alpha, v, dt, rho0) -> ProjectionResult:
-        """Remove the compressive velocity divergence of ``v`` in place (DFSPH's divergence-free
-        solver, Bender & Koschier 2015): the same iteration with the static density error left
-        out, i.e. the predicted density rho0 + dt drho_i must not exceed rho0. Paper addition:
-        without it the velocity that the density solve leaves behind after removing a
-        compression makes the fluid bounce off walls, and the bounces grow."""
-        self._scratch(d.n)
-        self._rho_ref.fill(rho0)
-        self._kappa[:] = 0.0
-        return self._iterate(d, rho, self._rho_ref, alpha, v, dt, rho0, self._kappa, self.eta)
-
-    @staticmethod
-    def _args(d):
-        return (d.xb, d.ff_start, d.ff_idx, d.fb_start, d.fb_idx, d.m, d.psi_b, d.h, d.dW, d.period)
-
-    def _iterate(self, d, rho, rho_ref, alpha, v, dt, rho0, kappa, eta):
-        n = d.n
-        dkappa, drho, err, acc = self._dkappa, self._drho, self._err, self._acc
-        args = self._args(d)
+    def _iterate(self, d, v, ref, dt, rho0, pi, eta):
+        nf = d.n
+        drho, err, dpi = self._drho, self._err, self._dpi
+        args = (d.xb, d.ff_start, d.ff_idx, d.fb_start, d.fb_idx, d.bf_start, d.bf_idx, d.m, d.psi_b, d.h,
+                d.dW, d.period)
         it = 0
         while True:
-            density_change(d.x, v, *args, drho)
-            _stiffness_increment(rho_ref, drho, alpha, dt, rho0, err, dkappa)
-            avg = float(np.sum(err)) / max(n, 1)
+            divergence_all(d.x, v, *args, drho[:nf], drho[nf:])
+            _stiffness_increment(ref, drho, self._inv_diag, dt, rho0, err, dpi)
+            avg = float(np.sum(err[:nf])) / max(nf, 1)
             converged = avg <= eta
             if (converged and it >= self.min_iterations) or it >= self.max_iterations:
                 break
-            kappa += dkappa
-            pressure_accel(d.x, rho, dkappa, *args, acc)
-            v += dt * acc
+            pi += dpi
+            v += dt * self._accel(d, dpi)
             it += 1
-        return ProjectionResult(it, avg, float(err.max()) if n else 0.0, converged)
+        return ProjectionResult(it, avg, float(err[:nf].max()) if nf else 0.0, converged)
+
+    def solve_divergence(self, d, v, dt, rho0) -> ProjectionResult:
+        """Remove the compressive velocity divergence of ``v`` (N,3) [m/s] in place (DFSPH's
+        divergence-free solve: the same iteration without the static density error)."""
+        self._ref.fill(rho0)
+        pi = self._pi_div
+        pi[:] = 0.0
+        return self._iterate(d, v, self._ref, dt, rho0, pi, self.eta)
+
+    def solve(self, d, rho, v, p, dt, rho0) -> ProjectionResult:
+        """Correct the velocities ``v`` (N,3) [m/s] in place so the predicted density stays
+        within ``eta`` of ``rho0`` [kg/m^3]; write the fluid pressure ``p`` (N,) [Pa] in place:
+        rho^2 times the stiffness of this solve plus that of this step's divergence solve
+        (p is also the warm start when that is on)."""
+        nf = d.n
+        pi = self._pi
+        pi[:] = 0.0
+        if self.warm_start:
+            pi[:nf] = self.warm_start_factor * p / (rho * rho)
+            pi[nf:] = self.warm_start_factor * self.pi_wall
+            pi[self._inv_diag == 0.0] = 0.0
+            v += dt * self._accel(d, pi)
+        res = self._iterate(d, v, self._rho, dt, rho0, pi, self.eta)
+        self.pi_wall[:] = pi[nf:]
+        # The pressure is the multiplier of the whole step's velocity correction: the
+        # divergence solve's share belongs to it too (without it, p in a tank at rest came
+        # out 5-10 % below rho g (H - z), the divergence solve carrying the rest).
+        np.multiply(pi[:nf] + self._pi_div[:nf], rho * rho, out=p)
+        return res

@@ -464,7 +464,8 @@ class PressureConfig(_Model):
     max_iterations: int = _field(
         100, "Maximum number of iterations; >= min_iterations", unit="1", ge=1, le=10000)
     warm_start: bool = _field(
-        True, "Start from the previous step's pressure solution", unit="-")
+        False, "Start from half the previous step's pressure (off: in a tank at rest a cold start "
+        "left less velocity noise)", unit="-")
 
     @field_validator("max_iterations")
     @classmethod

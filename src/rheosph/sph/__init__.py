@@ -15,19 +15,22 @@ periodic axes), ``v_ij = v_i - v_j``, ``gradW_ij = grad_i W(x_ij) = dW(r) x_ij /
 from .context import Discretisation
 from .operators import (
     density_alpha,
-    density_change,
-    pressure_accel,
+    laplacian_viscous_accel,
+    pair_vector,
     strain_rate,
     viscous_accel,
-    pair_vector,
 )
+from .wall_pressure import divergence_all, pressure_accel_walls, wall_density, wall_diagonal
 
 __all__ = [
     "Discretisation",
     "density_alpha",
-    "density_change",
-    "pressure_accel",
+    "divergence_all",
+    "laplacian_viscous_accel",
+    "pair_vector",
+    "pressure_accel_walls",
     "strain_rate",
     "viscous_accel",
-    "pair_vector",
+    "wall_density",
+    "wall_diagonal",
 ]

@@ -28,6 +28,8 @@ class Discretisation:
     W, dW : Numba device functions of (r, h).
     period : (3,) float64
         Periodic lengths [m], 0 on non-periodic axes.
+    bf_start, bf_idx : CSR boundary-fluid lists (fluid neighbours of each boundary
+        particle); empty arrays unless the pressure solver asked for them.
     """
 
     x: np.ndarray
@@ -43,6 +45,8 @@ class Discretisation:
     W: object
     dW: object
     period: np.ndarray
+    bf_start: np.ndarray = None
+    bf_idx: np.ndarray = None
 
     @property
     def n(self) -> int:

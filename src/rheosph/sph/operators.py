@@ -44,117 +44,41 @@ def density_alpha(x, xb, ff_start, ff_idx, fb_start, fb_idx, m, psi_b, h, W, dW,
     .. math::
 
         \rho_i = \sum_j m W_{ij} + \sum_b \psi_b W_{ib}, \qquad
-        \alpha_i = \frac{\rho_i}{\max(0, (g_f + g_b) \cdot (g_f + 2 g_b)) + \sum_j |m \nabla W_{ij}|^2}
+        \alpha_i = \frac{\rho_i}{|\sum_j m \nabla W_{ij} + \sum_b \psi_b \nabla W_{ib}|^2
+                    + \sum_j |m \nabla W_{ij}|^2}
 
-    with g_f = sum_j m gradW_ij and g_b = sum_b psi_b gradW_ib. The boundary enters
-    twice in the second factor because walls mirror the pressure of i (see
-    ``pressure_accel``); without walls this is exactly Eq. 21. The first term is
-    clamped at 0 (it is the diagonal of the pressure system, used as a Jacobi
-    preconditioner, and must stay positive). ``rho`` [kg/m^3] and ``alpha``
+    The denominator is the diagonal of the pressure system D D^T (see
+    ``rheosph.sph.wall_pressure``) for a fluid row. ``rho`` [kg/m^3] and ``alpha``
     [m^5/kg] are written in place; alpha is 0 for a particle with no neighbours.
     """
     n = x.shape[0]
     for i in prange(n):
         r_i = 0.0
-        fx = 0.0
-        fy = 0.0
-        fz = 0.0
+        gx = 0.0
+        gy = 0.0
+        gz = 0.0
         sq = 0.0
         for s in range(ff_start[i], ff_start[i + 1]):
             j = ff_idx[s]
             dx, dy, dz, r = pair_vector(x, i, x, j, period)
             r_i += m * W(r, h)
             f = m * _grad_factor(r, h, dW)
-            fx += f * dx
-            fy += f * dy
-            fz += f * dz
+            gx += f * dx
+            gy += f * dy
+            gz += f * dz
             sq += f * f * r * r
-        bx = 0.0
-        by = 0.0
-        bz = 0.0
         for s in range(fb_start[i], fb_start[i + 1]):
             b = fb_idx[s]
             dx, dy, dz, r = pair_vector(x, i, xb, b, period)
             r_i += psi_b[b] * W(r, h)
             f = psi_b[b] * _grad_factor(r, h, dW)
-            bx += f * dx
-            by += f * dy
-            bz += f * dz
+            gx += f * dx
+            gy += f * dy
+            gz += f * dz
         rho[i] = r_i
-        cross = (fx + bx) * (fx + 2.0 * bx) + (fy + by) * (fy + 2.0 * by) + (fz + bz) * (fz + 2.0 * bz)
-        den = (cross if cross > 0.0 else 0.0) + sq
+        den = gx * gx + gy * gy + gz * gz + sq
         # a particle with (almost) no neighbours gets no pressure correction
         alpha[i] = r_i / den if den > 1e-9 * (m / (h * h * h * h)) ** 2 else 0.0
-
-
-@njit(**PARALLEL)
-def density_change(x, v, xb, ff_start, ff_idx, fb_start, fb_idx, m, psi_b, h, dW, period, out):
-    """Rate of change of density from the continuity equation [kg/(m^3 s)]:
-
-    .. math::
-
-        \\dot\\rho_i = \\sum_j m\\, v_{ij} \\cdot \\nabla W_{ij} + \\sum_b \\psi_b\\, v_i \\cdot \\nabla W_{ib}
-
-    (boundary particles are static). The predicted density of Eq. 19 is
-    ``rho + dt * out``.
-    """
-    n = x.shape[0]
-    for i in prange(n):
-        acc = 0.0
-        for s in range(ff_start[i], ff_start[i + 1]):
-            j = ff_idx[s]
-            dx, dy, dz, r = pair_vector(x, i, x, j, period)
-            f = m * _grad_factor(r, h, dW)
-            acc += f * ((v[i, 0] - v[j, 0]) * dx + (v[i, 1] - v[j, 1]) * dy + (v[i, 2] - v[j, 2]) * dz)
-        for s in range(fb_start[i], fb_start[i + 1]):
-            b = fb_idx[s]
-            dx, dy, dz, r = pair_vector(x, i, xb, b, period)
-            f = psi_b[b] * _grad_factor(r, h, dW)
-            acc += f * (v[i, 0] * dx + v[i, 1] * dy + v[i, 2] * dz)
-        out[i] = acc
-
-
-@njit(**PARALLEL)
-def pressure_accel(x, rho, kappa, xb, ff_start, ff_idx, fb_start, fb_idx, m, psi_b, h, dW, period, out):
-    """Symmetric pressure acceleration [m/s^2] with kappa = p / rho [m^2/s^2]:
-
-    .. math::
-
-        a_i = -\\sum_j m \\left(\\frac{\\kappa_i}{\\rho_i} + \\frac{\\kappa_j}{\\rho_j}\\right) \\nabla W_{ij}
-              - \\sum_b \\psi_b \\frac{2 \\kappa_i}{\\rho_i} \\nabla W_{ib}
-
-    i.e. -sum_j m (p_i/rho_i^2 + p_j/rho_j^2) gradW_ij, the consistent form of the
-    paper's Eq. 8 and of the last loop of Algorithm 1. Boundary particles (Akinci
-    et al. 2012) mirror the pressure and density of i (p_b = p_i, rho_b = rho_i), so
-    their term is -sum_b psi_b 2 kappa_i/rho_i gradW_ib. Without the mirror a fluid
-    particle whose neighbourhood the wall completes (sum_j m gradW_ij + sum_b psi_b
-    gradW_ib = 0) feels no force from its own pressure and sinks into the wall.
-    Pairwise fluid terms are antisymmetric, so fluid-fluid forces conserve linear
-    momentum.
-    """
-    n = x.shape[0]
-    for i in prange(n):
-        ki = kappa[i] / rho[i]
-        ax = 0.0
-        ay = 0.0
-        az = 0.0
-        for s in range(ff_start[i], ff_start[i + 1]):
-            j = ff_idx[s]
-            dx, dy, dz, r = pair_vector(x, i, x, j, period)
-            f = -m * (ki + kappa[j] / rho[j]) * _grad_factor(r, h, dW)
-            ax += f * dx
-            ay += f * dy
-            az += f * dz
-        for s in range(fb_start[i], fb_start[i + 1]):
-            b = fb_idx[s]
-            dx, dy, dz, r = pair_vector(x, i, xb, b, period)
-            f = -2.0 * psi_b[b] * ki * _grad_factor(r, h, dW)
-            ax += f * dx
-            ay += f * dy
-            az += f * dz
-        out[i, 0] = ax
-        out[i, 1] = ay
-        out[i, 2] = az
 
 
 @njit(**PARALLEL)
@@ -275,3 +199,46 @@ def viscous_accel(x, rho, sigma, xb, ff_start, ff_idx, fb_start, fb_idx, m, vol_
         out[i, 0] = ax * inv
         out[i, 1] = ay * inv
         out[i, 2] = az * inv
+
+
+@njit(**PARALLEL)
+def laplacian_viscous_accel(x, v, rho, mu, xb, ff_start, ff_idx, fb_start, fb_idx, m, psi_b, wall, h, dW,
+                            period, out):
+    """Viscous acceleration of Morris, Fox & Zhu 1997 [m/s^2] for dynamic viscosity mu [Pa s]:
+
+    .. math::
+
+        a_i = \\sum_j \\frac{m (\\mu_i + \\mu_j)}{\\rho_i \\rho_j}
+              \\frac{x_{ij} \\cdot \\nabla W_{ij}}{r_{ij}^2 + 0.01 h^2} v_{ij}
+              + w \\sum_b \\frac{2 \\psi_b \\mu_i}{\\rho_i^2}
+              \\frac{x_{ib} \\cdot \\nabla W_{ib}}{r_{ib}^2 + 0.01 h^2} v_i
+
+    The pair form of mu Laplacian(v): it acts on every pair's velocity difference, so it
+    damps particle-scale noise that the strain-rate form (two first derivatives) cannot
+    see. Walls are static and no-slip for w = 1. Pairwise antisymmetric: conserves
+    linear momentum.
+    """
+    n = x.shape[0]
+    eps2 = 0.01 * h * h
+    for i in prange(n):
+        ax = 0.0
+        ay = 0.0
+        az = 0.0
+        for s in range(ff_start[i], ff_start[i + 1]):
+            j = ff_idx[s]
+            dx, dy, dz, r = pair_vector(x, i, x, j, period)
+            f = m * (mu[i] + mu[j]) / (rho[i] * rho[j]) * dW(r, h) * r / (r * r + eps2)
+            ax += f * (v[i, 0] - v[j, 0])
+            ay += f * (v[i, 1] - v[j, 1])
+            az += f * (v[i, 2] - v[j, 2])
+        if wall != 0.0:
+            for s in range(fb_start[i], fb_start[i + 1]):
+                b = fb_idx[s]
+                dx, dy, dz, r = pair_vector(x, i, xb, b, period)
+                f = wall * 2.0 * psi_b[b] * mu[i] / (rho[i] * rho[i]) * dW(r, h) * r / (r * r + eps2)
+                ax += f * v[i, 0]
+                ay += f * v[i, 1]
+                az += f * v[i, 2]
+        out[i, 0] = ax
+        out[i, 1] = ay
+        out[i, 2] = az

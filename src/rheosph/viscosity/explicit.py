@@ -10,7 +10,7 @@ from numba import njit, prange
 
 from .._numba import PARALLEL
 from ..rheology.shear import frob6
-from ..sph import strain_rate, viscous_accel
+from ..sph import laplacian_viscous_accel, strain_rate, viscous_accel
 
 
 @njit(**PARALLEL)
@@ -38,8 +38,9 @@ class ExplicitViscosity:
         Wall friction factor: 1 = no-slip walls, 0 = walls exert no viscous force.
     """
 
-    def __init__(self, wall=1.0):
+    def __init__(self, wall=1.0, form="strain"):
         self.wall = float(wall)
+        self.form = form
         self._n = -1
 
     def _scratch(self, n):
@@ -58,7 +59,11 @@ class ExplicitViscosity:
         strain_rate(d.x, v, rho, d.xb, *d.fluid_lists, d.m, d.vol_b, self.wall, d.h, d.dW, d.period, self._gamma)
         stress_from_strain(self._gamma, mu, self._sigma, gamma_dot)
         if np.any(mu):
-            viscous_accel(d.x, rho, self._sigma, d.xb, *d.fluid_lists, d.m, d.vol_b, self.wall, d.h, d.dW,
-                          d.period, self._acc)
+            if self.form == "laplacian":
+                laplacian_viscous_accel(d.x, v, rho, mu, d.xb, *d.fluid_lists, d.m, d.psi_b, self.wall, d.h, d.dW,
+                                        d.period, self._acc)
+            else:
+                viscous_accel(d.x, rho, self._sigma, d.xb, *d.fluid_lists, d.m, d.vol_b, self.wall, d.h, d.dW,
+                              d.period, self._acc)
             v += dt * self._acc
         return 0, 0.0

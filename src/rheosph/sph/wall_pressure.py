@@ -1,0 +1,110 @@
+"""Pressure operators with pressure unknowns on the wall particles too.
+
+The discrete divergence D maps fluid velocities to the rate of change of the density of
+every particle, fluid and wall (walls are static):
+
+.. math::
+
+    (D v)_a = \\sum_j m_j (v_a - v_j) \\cdot \\nabla W_{aj}, \\qquad v_b = 0,
+
+with m_j = m for fluid and psi_b for wall neighbours. Its transpose is the pressure
+acceleration, with pi = p / rho^2 [m^5 / (kg s^2)] on every particle:
+
+.. math::
+
+    a_k = -(D^T \\pi)_k = -\\sum_{j \\in F} m (\\pi_k + \\pi_j) \\nabla W_{kj}
+          - \\sum_{b \\in B} (\\psi_b \\pi_k + m \\pi_b) \\nabla W_{kb}.
+
+So the pressure system dt^2 D D^T pi = rho* - rho0 is symmetric positive (semi)definite
+and conjugate gradients apply. The wall particles carry their own pressure, so a
+fluid particle whose neighbourhood the wall completes is pushed off the wall by the
+wall's pressure (with pi only on the fluid, such a particle is never supported). For
+lattice walls (psi_b = m) the wall term is the usual symmetric pair term.
+"""
+
+from numba import njit, prange
+
+from .._numba import PARALLEL
+from .operators import _grad_factor, pair_vector
+
+
+@njit(**PARALLEL)
+def divergence_all(x, v, xb, ff_start, ff_idx, fb_start, fb_idx, bf_start, bf_idx, m, psi_b, h, dW, period,
+                   out_f, out_b):
+    """(D v) for fluid rows (``out_f``, (N,)) and wall rows (``out_b``, (Nb,)) [kg/(m^3 s)]."""
+    n = x.shape[0]
+    for i in prange(n):
+        acc = 0.0
+        for s in range(ff_start[i], ff_start[i + 1]):
+            j = ff_idx[s]
+            dx, dy, dz, r = pair_vector(x, i, x, j, period)
+            f = m * _grad_factor(r, h, dW)
+            acc += f * ((v[i, 0] - v[j, 0]) * dx + (v[i, 1] - v[j, 1]) * dy + (v[i, 2] - v[j, 2]) * dz)
+        for s in range(fb_start[i], fb_start[i + 1]):
+            b = fb_idx[s]
+            dx, dy, dz, r = pair_vector(x, i, xb, b, period)
+            f = psi_b[b] * _grad_factor(r, h, dW)
+            acc += f * (v[i, 0] * dx + v[i, 1] * dy + v[i, 2] * dz)
+        out_f[i] = acc
+    for b in prange(xb.shape[0]):
+        acc = 0.0
+        for s in range(bf_start[b], bf_start[b + 1]):
+            j = bf_idx[s]
+            dx, dy, dz, r = pair_vector(xb, b, x, j, period)
+            f = m * _grad_factor(r, h, dW)
+            acc -= f * (v[j, 0] * dx + v[j, 1] * dy + v[j, 2] * dz)
+        out_b[b] = acc
+
+
+@njit(**PARALLEL)
+def pressure_accel_walls(x, pi_f, pi_b, xb, ff_start, ff_idx, fb_start, fb_idx, m, psi_b, h, dW, period, out):
+    """a = -D^T pi [m/s^2] (see the module docstring)."""
+    n = x.shape[0]
+    for k in prange(n):
+        pk = pi_f[k]
+        ax = 0.0
+        ay = 0.0
+        az = 0.0
+        for s in range(ff_start[k], ff_start[k + 1]):
+            j = ff_idx[s]
+            dx, dy, dz, r = pair_vector(x, k, x, j, period)
+            f = -m * (pk + pi_f[j]) * _grad_factor(r, h, dW)
+            ax += f * dx
+            ay += f * dy
+            az += f * dz
+        for s in range(fb_start[k], fb_start[k + 1]):
+            b = fb_idx[s]
+            dx, dy, dz, r = pair_vector(x, k, xb, b, period)
+            f = -(psi_b[b] * pk + m * pi_b[b]) * _grad_factor(r, h, dW)
+            ax += f * dx
+            ay += f * dy
+            az += f * dz
+        out[k, 0] = ax
+        out[k, 1] = ay
+        out[k, 2] = az
+
+
+@njit(**PARALLEL)
+def wall_diagonal(x, xb, bf_start, bf_idx, m, h, dW, period, out):
+    """Diagonal of D D^T for the wall rows: sum_j m^2 |gradW_bj|^2 over fluid neighbours j.
+    (For a fluid row it is rho_i / alpha_i, see ``density_alpha``.)"""
+    for b in prange(xb.shape[0]):
+        sq = 0.0
+        for s in range(bf_start[b], bf_start[b + 1]):
+            j = bf_idx[s]
+            dx, dy, dz, r = pair_vector(xb, b, x, j, period)
+            f = m * _grad_factor(r, h, dW)
+            sq += f * f * r * r
+        out[b] = sq
+
+
+@njit(**PARALLEL)
+def wall_density(x, xb, bf_start, bf_idx, m, h, W, period, rho_static, out):
+    """Density of wall particles [kg/m^3]: rho_static_b (wall-wall part) + sum_j m W_bj."""
+    for b in prange(xb.shape[0]):
+        acc = rho_static[b]
+        for s in range(bf_start[b], bf_start[b + 1]):
+            j = bf_idx[s]
+            dx, dy, dz, r = pair_vector(xb, b, x, j, period)
+            acc += m * W(r, h)
+        out[b] = acc
