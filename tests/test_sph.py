@@ -6,12 +6,13 @@ import numpy as np
 import pytest
 
 from naive import cubic_W_np, lattice, pairwise_density
-from rheosph.kernels import KERNELS
+from rheosph.kernels import KERNELS, kernel_id
 from rheosph.neighbors import Grid, bin_points, query
 from rheosph.sph import (Discretisation, density_alpha, divergence_all, pressure_accel_walls, strain_rate,
                          viscous_accel, wall_diagonal)
 
-W, dW = KERNELS["cubic_spline"]
+Wf, dWf = KERNELS["cubic_spline"]  # Python-callable, for the references
+W = dW = kernel_id("cubic_spline")  # what the operators take
 
 
 def make(x, xb=None, h=0.1, m=1.0, psi=None, periodic=(False, False, False), lo=None, hi=None):
@@ -46,14 +47,14 @@ def test_density_matches_pairwise_sum_with_boundary():
             xij = x[i] - x[j]
             r = np.linalg.norm(xij)
             if 0 < r < 0.12:
-                gw = 0.3 * dW(r, 0.12) / r * xij
+                gw = 0.3 * dWf(r, 0.12) / r * xij
                 g += gw
                 sq += gw @ gw
         for b in range(100):
             xib = x[i] - xb[b]
             r = np.linalg.norm(xib)
             if 0 < r < 0.12:
-                gb += psi[b] * dW(r, 0.12) / r * xib
+                gb += psi[b] * dWf(r, 0.12) / r * xib
         assert alpha[i] == pytest.approx(rho[i] / ((g + gb) @ (g + gb) + sq), rel=1e-10)
 
 

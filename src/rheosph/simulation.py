@@ -11,7 +11,7 @@ import numpy as np
 from .boundary import boundary_volumes
 from .boundary.akinci2012 import wall_rest_density
 from .boundary.confine import BoxConfinement
-from .kernels import get_kernel
+from .kernels import get_kernel, kernel_id
 from .neighbors import Grid
 from .pressure import PressureProjection
 from .scene import build_particles
@@ -65,8 +65,8 @@ class Simulation:
         self.spacing = float(pc.spacing)
         self.h = float(pc.h)
         self.rho0 = float(scene.material.density)
-        kernel = get_kernel(pc.kernel)
-        self.mass = lattice_mass(self.rho0, self.spacing, self.h, kernel[0])
+        self.mass = lattice_mass(self.rho0, self.spacing, self.h, get_kernel(pc.kernel)[0])
+        kid = kernel_id(pc.kernel)
 
         periodic = tuple(bool(p) for p in getattr(scene.domain, "periodic", (False, False, False))) \
             if scene.domain is not None else (False, False, False)
@@ -74,7 +74,7 @@ class Simulation:
         grid = Grid.build(self.domain[0], self.domain[1], self.h, periodic)
         search = NeighborSearch(grid, init.boundary_x, self.h)
         bb = search.boundary_self()
-        vol = boundary_volumes(search.xb, bb, self.h, kernel[0], grid.period)
+        vol = boundary_volumes(search.xb, bb, self.h, kid, grid.period)
         # Box walls continue the fluid lattice with enough layers to fill the kernel support, so
         # their particles get the fluid's lattice volume m / rho0: a fluid particle at a flat wall
         # (or in a corner) then sees a complete lattice and starts at exactly rho0. Akinci's
@@ -82,7 +82,7 @@ class Simulation:
         boxes = [k for k, b in enumerate(scene.boundary) if b.type == "box"]
         vol[np.isin(init.boundary_object, boxes)] = self.mass / self.rho0
         self.boundary = BoundaryState(search.xb, vol, self.rho0 * vol)
-        rho_wall = wall_rest_density(search.xb, bb, self.h, kernel[0], grid.period, self.boundary.psi)
+        rho_wall = wall_rest_density(search.xb, bb, self.h, kid, grid.period, self.boundary.psi)
 
         self.particles = ParticleState(init.fluid_x, init.fluid_v, self.rho0)
         self.particles.mu[:] = scene.material.dynamic_viscosity()
@@ -95,7 +95,7 @@ class Simulation:
              for b in scene.boundary if b.type == "box"],
             margin=0.25 * self.spacing)
         accel = np.asarray(scene.forces.gravity, float) + np.asarray(scene.forces.body_acceleration, float)
-        self._stepper = Stepper(search, self.boundary, kernel, self.h, self.mass, self.rho0, accel,
+        self._stepper = Stepper(search, self.boundary, (kid, kid), self.h, self.mass, self.rho0, accel,
                                 pressure, viscosity, self.domain, scene.neighbors.sort_every, confine)
 
         tc = scene.time

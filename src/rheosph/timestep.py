@@ -59,7 +59,7 @@ class Stepper:
     ----------
     search : NeighborSearch
     boundary : rheosph.state.BoundaryState
-    kernel : (W, dW) device functions
+    kernel : (W, dW) kernel ids (``rheosph.kernels.kernel_id``)
     h : float, support radius [m]
     m : float, fluid particle mass [kg]
     rho0 : float, rest density [kg/m^3]

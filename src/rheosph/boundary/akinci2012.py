@@ -12,6 +12,7 @@ import numpy as np
 from numba import njit, prange
 
 from .._numba import PARALLEL
+from ..kernels import kernel_value
 from ..sph import pair_vector
 
 
@@ -22,12 +23,13 @@ def _volumes(xb, start, idx, h, W, period, out):
         for q in range(start[b], start[b + 1]):
             k = idx[q]
             dx, dy, dz, r = pair_vector(xb, b, xb, k, period)
-            s += W(r, h)
+            s += kernel_value(W, r, h)
         out[b] = 1.0 / s
 
 
 def boundary_volumes(xb: np.ndarray, nbrs, h: float, W, period) -> np.ndarray:
-    """V_b [m^3] from boundary-boundary neighbour lists ``nbrs`` (self included)."""
+    """V_b [m^3] from boundary-boundary neighbour lists ``nbrs`` (self included); ``W`` is a
+    kernel id (``rheosph.kernels.kernel_id``)."""
     out = np.empty(xb.shape[0])
     if xb.shape[0]:
         _volumes(xb, nbrs.start, nbrs.idx, h, W, np.asarray(period, dtype=np.float64), out)
@@ -41,7 +43,7 @@ def _wall_density(xb, start, idx, h, W, period, psi, out):
         for q in range(start[b], start[b + 1]):
             k = idx[q]
             dx, dy, dz, r = pair_vector(xb, b, xb, k, period)
-            s += psi[k] * W(r, h)
+            s += psi[k] * kernel_value(W, r, h)
         out[b] = s
 
 

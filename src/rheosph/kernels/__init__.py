@@ -9,6 +9,9 @@ by default, so the paper's "smoothing radius 0.1 m" with "particle width
 W(x_i - x_j) with respect to x_i is ``dW(r, h) * x_ij / r`` (zero at r = 0).
 """
 
+from numba import njit
+
+from .._numba import DEVICE
 from .cubic_spline import cubic_W, cubic_dW
 from .wendland import wendland_W, wendland_dW
 
@@ -19,6 +22,36 @@ KERNELS = {
 }
 
 
+#: name -> integer id, the form in which the operators receive the kernel. Passing the
+#: dispatchers themselves as arguments (pynndescent's way) works, but with numba 0.68 a
+#: function compiled for a dispatcher argument is recompiled in every new process instead
+#: of being loaded from the cache (numba issue 9237): 8 s before the first step. A branch
+#: on an integer costs nothing measurable and caches.
+KERNEL_IDS = {"cubic_spline": 0, "wendland_c2": 1}
+
+
+@njit(**DEVICE)
+def kernel_value(kid, r, h):
+    """W(r, h) [1/m^3] of kernel ``kid`` (see ``KERNEL_IDS``)."""
+    if kid == 1:
+        return wendland_W(r, h)
+    return cubic_W(r, h)
+
+
+@njit(**DEVICE)
+def kernel_derivative(kid, r, h):
+    """dW/dr(r, h) [1/m^4] of kernel ``kid`` (see ``KERNEL_IDS``)."""
+    if kid == 1:
+        return wendland_dW(r, h)
+    return cubic_dW(r, h)
+
+
+def kernel_id(name: str) -> int:
+    """Integer id of a kernel name, for the operators."""
+    get_kernel(name)
+    return KERNEL_IDS[name]
+
+
 def get_kernel(name: str):
     """Return ``(W, dW)`` device functions for a kernel name (see ``KERNELS``)."""
     try:
@@ -27,4 +60,4 @@ def get_kernel(name: str):
         raise ValueError(f"unknown kernel {name!r} (allowed: {', '.join(KERNELS)})") from None
 
 
-__all__ = ["KERNELS", "get_kernel", "cubic_W", "cubic_dW", "wendland_W", "wendland_dW"]
+__all__ = ["KERNELS", "KERNEL_IDS", "get_kernel", "kernel_id", "kernel_value", "kernel_derivative", "cubic_W", "cubic_dW", "wendland_W", "wendland_dW"]

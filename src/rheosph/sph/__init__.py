@@ -3,8 +3,8 @@
 All drivers take explicit arrays: fluid positions ``x`` (N,3) [m], boundary
 positions ``xb`` (Nb,3) [m], the fluid-fluid CSR lists ``(ff_start, ff_idx)``
 (self included) and fluid-boundary lists ``(fb_start, fb_idx)``, the fluid
-particle mass ``m`` [kg], the kernel support ``h`` [m], the kernel functions
-``W``/``dW`` (see ``rheosph.kernels``) and ``period`` (3,) [m] (0 = not
+particle mass ``m`` [kg], the kernel support ``h`` [m], the kernel id
+``W`` = ``dW`` (``rheosph.kernels.kernel_id``) and ``period`` (3,) [m] (0 = not
 periodic). They loop over fluid particles i, read neighbours j and write only
 row i (gather, no races).
 

@@ -25,7 +25,8 @@ class Discretisation:
         Boundary volumes V_b [m^3].
     h : float
         Kernel support radius [m].
-    W, dW : Numba device functions of (r, h).
+    W, dW : int
+        Kernel id (``rheosph.kernels.kernel_id``), the same for both.
     period : (3,) float64
         Periodic lengths [m], 0 on non-periodic axes.
     bf_start, bf_idx : CSR boundary-fluid lists (fluid neighbours of each boundary
@@ -42,8 +43,8 @@ class Discretisation:
     psi_b: np.ndarray
     vol_b: np.ndarray
     h: float
-    W: object
-    dW: object
+    W: int
+    dW: int
     period: np.ndarray
     bf_start: np.ndarray = None
     bf_idx: np.ndarray = None

@@ -11,6 +11,7 @@ import numpy as np
 from numba import njit, prange
 
 from .._numba import DEVICE, PARALLEL
+from ..kernels import kernel_derivative, kernel_value
 
 
 
@@ -34,7 +35,7 @@ def _grad_factor(r, h, dW):
     """dW(r)/r, so that gradW_ij = factor * x_ij; 0 at r = 0 (self pair)."""
     if r < 1e-12 * h:
         return 0.0
-    return dW(r, h) / r
+    return kernel_derivative(dW, r, h) / r
 
 
 @njit(**PARALLEL)
@@ -61,7 +62,7 @@ def density_alpha(x, xb, ff_start, ff_idx, fb_start, fb_idx, m, psi_b, h, W, dW,
         for s in range(ff_start[i], ff_start[i + 1]):
             j = ff_idx[s]
             dx, dy, dz, r = pair_vector(x, i, x, j, period)
-            r_i += m * W(r, h)
+            r_i += m * kernel_value(W, r, h)
             f = m * _grad_factor(r, h, dW)
             gx += f * dx
             gy += f * dy
@@ -70,7 +71,7 @@ def density_alpha(x, xb, ff_start, ff_idx, fb_start, fb_idx, m, psi_b, h, W, dW,
         for s in range(fb_start[i], fb_start[i + 1]):
             b = fb_idx[s]
             dx, dy, dz, r = pair_vector(x, i, xb, b, period)
-            r_i += psi_b[b] * W(r, h)
+            r_i += psi_b[b] * kernel_value(W, r, h)
             f = psi_b[b] * _grad_factor(r, h, dW)
             gx += f * dx
             gy += f * dy
@@ -227,7 +228,7 @@ def laplacian_viscous_accel(x, v, rho, mu, xb, ff_start, ff_idx, fb_start, fb_id
         for s in range(ff_start[i], ff_start[i + 1]):
             j = ff_idx[s]
             dx, dy, dz, r = pair_vector(x, i, x, j, period)
-            f = m * (mu[i] + mu[j]) / (rho[i] * rho[j]) * dW(r, h) * r / (r * r + eps2)
+            f = m * (mu[i] + mu[j]) / (rho[i] * rho[j]) * kernel_derivative(dW, r, h) * r / (r * r + eps2)
             ax += f * (v[i, 0] - v[j, 0])
             ay += f * (v[i, 1] - v[j, 1])
             az += f * (v[i, 2] - v[j, 2])
@@ -235,7 +236,7 @@ def laplacian_viscous_accel(x, v, rho, mu, xb, ff_start, ff_idx, fb_start, fb_id
             for s in range(fb_start[i], fb_start[i + 1]):
                 b = fb_idx[s]
                 dx, dy, dz, r = pair_vector(x, i, xb, b, period)
-                f = wall * 2.0 * psi_b[b] * mu[i] / (rho[i] * rho[i]) * dW(r, h) * r / (r * r + eps2)
+                f = wall * 2.0 * psi_b[b] * mu[i] / (rho[i] * rho[i]) * kernel_derivative(dW, r, h) * r / (r * r + eps2)
                 ax += f * v[i, 0]
                 ay += f * v[i, 1]
                 az += f * v[i, 2]

@@ -25,6 +25,7 @@ lattice walls (psi_b = m) the wall term is the usual symmetric pair term.
 from numba import njit, prange
 
 from .._numba import PARALLEL
+from ..kernels import kernel_value
 from .operators import _grad_factor, pair_vector
 
 
@@ -106,5 +107,5 @@ def wall_density(x, xb, bf_start, bf_idx, m, h, W, period, rho_static, out):
         for s in range(bf_start[b], bf_start[b + 1]):
             j = bf_idx[s]
             dx, dy, dz, r = pair_vector(xb, b, x, j, period)
-            acc += m * W(r, h)
+            acc += m * kernel_value(W, r, h)
         out[b] = acc
