@@ -14,10 +14,11 @@ from .boundary.confine import BoxConfinement
 from .kernels import get_kernel, kernel_id
 from .neighbors import Grid
 from .pressure import PressureProjection
+from .pressure.eos import EquationOfState
 from .scene import build_particles
 from .state import BoundaryState, ParticleState
 from .timestep import NeighborSearch, Stepper, cfl_time_step
-from .viscosity import ExplicitViscosity
+from .viscosity import ExplicitViscosity, ImplicitViscosity
 from .viscosity.explicit import viscous_dt_limit
 
 
@@ -85,24 +86,43 @@ class Simulation:
         rho_wall = wall_rest_density(search.xb, bb, self.h, kid, grid.period, self.boundary.psi)
 
         self.particles = ParticleState(init.fluid_x, init.fluid_v, self.rho0)
-        self.particles.mu[:] = scene.material.dynamic_viscosity()
+        mat = scene.material
+        model = mat.viscosity_model()
+        self.particles.mu[:] = mat.dynamic_factor() * float(model.viscosity(np.zeros(1))[0])
 
         pr = scene.pressure
-        pressure = PressureProjection(rho_wall, pr.eta, pr.min_iterations, pr.max_iterations, pr.warm_start)
-        viscosity = ExplicitViscosity(wall=1.0, form="laplacian")
+        if scene.solver == "explicit":
+            pressure = EquationOfState(rho_wall, pr.stiffness)
+        else:
+            pressure = PressureProjection(rho_wall, pr.eta, pr.min_iterations, pr.max_iterations, pr.warm_start)
+        vc = scene.viscosity
+        implicit = scene.solver == "implicit" and (
+            vc.method == "implicit" or (vc.method == "auto" and mat.rheology is not None))
+        if implicit:
+            viscosity = ImplicitViscosity(model, mat.dynamic_factor(), vc.tolerance, vc.max_iterations,
+                                          vc.nonlinear_iterations, vc.wall_friction)
+        else:
+            # the explicit step uses the same pair operator as the implicit solve, so that the
+            # two differ only in the time integration (the paper's Table 3 comparison)
+            viscosity = ExplicitViscosity(vc.wall_friction, form="laplacian",
+                                          model=model if mat.rheology is not None else None,
+                                          dynamic_factor=mat.dynamic_factor())
+        self.implicit_viscosity = implicit
         confine = BoxConfinement(
             [(b.min, b.max, b.n_layers(pc.smoothing_ratio) * self.spacing, b.open_top)
              for b in scene.boundary if b.type == "box"],
-            margin=0.25 * self.spacing)
+            margin=0.25 * self.spacing, periodic=periodic)
         accel = np.asarray(scene.forces.gravity, float) + np.asarray(scene.forces.body_acceleration, float)
         self._stepper = Stepper(search, self.boundary, (kid, kid), self.h, self.mass, self.rho0, accel,
-                                pressure, viscosity, self.domain, scene.neighbors.sort_every, confine)
+                                pressure, viscosity, self.domain, scene.neighbors.sort_every, confine,
+                                max_density_error=pr.max_density_error)
 
         tc = scene.time
         self._fixed = tc.mode == "fixed"
         self._dt_max = float(tc.dt_max)
         mu_max = float(np.max(self.particles.mu)) if self.particles.n else 0.0
-        self._dt_max = min(self._dt_max, viscous_dt_limit(self.h, self.rho0, mu_max))
+        if not self.implicit_viscosity:
+            self._dt_max = min(self._dt_max, viscous_dt_limit(self.h, self.rho0, mu_max))
         self._dt = float(tc.dt) if self._fixed else min(float(tc.dt), self._dt_max)
         self.time = 0.0
         self.step_count = 0

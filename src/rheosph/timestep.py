@@ -70,10 +70,11 @@ class Stepper:
     domain : (lo, hi, periodic) for the failure checks
     sort_every : int, steps between Z-order re-sorts (0 = never)
     confine : callable ``confine(x, v) -> int`` applied after the position update, or None
+    max_density_error : float, relative summation-density excess that fails the step
     """
 
     def __init__(self, search, boundary, kernel, h, m, rho0, accel, pressure, viscosity, domain, sort_every,
-                 confine=None):
+                 confine=None, max_density_error=np.inf):
         self.search = search
         self.boundary = boundary
         self.W, self.dW = kernel
@@ -88,6 +89,7 @@ class Stepper:
         self.sort_every = int(sort_every)
         self._alpha = np.zeros(0)
         self.confine = confine
+        self.max_density_error = float(max_density_error)
 
     def discretise(self, state) -> Discretisation:
         """Neighbour lists for the current positions, bundled for the operators."""
@@ -112,6 +114,11 @@ class Stepper:
         if self._alpha.shape[0] != state.n:
             self._alpha = np.zeros(state.n)
         density_alpha(d.x, d.xb, *d.fluid_lists, d.m, d.psi_b, d.h, d.W, d.dW, d.period, state.rho, self._alpha)
+        excess = (float(state.rho.max()) - self.rho0) / self.rho0 if state.n else 0.0
+        if not excess <= self.max_density_error:  # also catches NaN
+            raise SimulationError(index, t, f"density {100 * excess:.3g} % above rest density (bound "
+                                  f"{100 * self.max_density_error:.3g} %, pressure.max_density_error): "
+                                  "the solver is unstable at this time step")
         self.pressure.prepare(d, state.rho, self._alpha, self.rho0)
         w2 = time.perf_counter()
         timings["density"] = w2 - w1

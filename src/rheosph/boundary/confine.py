@@ -16,13 +16,15 @@ from .._numba import PARALLEL
 
 
 @njit(**PARALLEL)
-def _confine(x, v, lo, hi, shell, open_top, margin, counts):
+def _confine(x, v, lo, hi, shell, open_top, periodic, margin, counts):
     n = x.shape[0]
     for i in prange(n):
         hits = 0
         for k in range(lo.shape[0]):
             inside_shell = True
             for a in range(3):
+                if periodic[a]:
+                    continue
                 if x[i, a] < lo[k, a] - shell[k] or x[i, a] > hi[k, a] + shell[k]:
                     inside_shell = False
             if open_top[k] and x[i, 2] > hi[k, 2]:
@@ -30,6 +32,8 @@ def _confine(x, v, lo, hi, shell, open_top, margin, counts):
             if not inside_shell:
                 continue
             for a in range(3):
+                if periodic[a]:
+                    continue
                 low = lo[k, a] + margin
                 if x[i, a] < low:
                     x[i, a] = low
@@ -52,17 +56,20 @@ class BoxConfinement:
     ----------
     boxes : list of (inner_min, inner_max, shell_thickness, open_top)
         Inner faces [m], wall thickness [m] (layers * spacing), open top flag.
+    periodic : (3,) bool
+        Periodic axes: no clamping along them.
     margin : float
         Closest allowed distance to an inner face [m] (a quarter of the spacing: the
         wall's first particle layer sits half a spacing outside the face).
     """
 
-    def __init__(self, boxes, margin):
+    def __init__(self, boxes, margin, periodic=(False, False, False)):
         self.lo = np.array([b[0] for b in boxes], dtype=np.float64).reshape(-1, 3)
         self.hi = np.array([b[1] for b in boxes], dtype=np.float64).reshape(-1, 3)
         self.shell = np.array([b[2] for b in boxes], dtype=np.float64)
         self.open_top = np.array([b[3] for b in boxes], dtype=np.bool_)
         self.margin = float(margin)
+        self.periodic = np.array(periodic, dtype=np.bool_)
         self._counts = np.zeros(0, dtype=np.int64)
 
     def __call__(self, x, v) -> int:
@@ -71,5 +78,5 @@ class BoxConfinement:
             return 0
         if self._counts.shape[0] != x.shape[0]:
             self._counts = np.zeros(x.shape[0], dtype=np.int64)
-        _confine(x, v, self.lo, self.hi, self.shell, self.open_top, self.margin, self._counts)
+        _confine(x, v, self.lo, self.hi, self.shell, self.open_top, self.periodic, self.margin, self._counts)
         return int(self._counts.sum())

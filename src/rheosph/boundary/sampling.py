@@ -78,6 +78,7 @@ def box_walls(
     spacing: float,
     layers: int,
     open_top: bool = True,
+    periodic=(False, False, False),
 ) -> np.ndarray:
     """Wall particles of a rectangular container, on the fluid lattice.
 
@@ -108,6 +109,9 @@ def box_walls(
         Number of wall layers, >= 1.
     open_top : bool
         Leave out the ceiling (the layers above ``inner_max[2]``).
+    periodic : (3,) bool
+        Axes along which the domain is periodic: no walls across them (the walls of the
+        other axes span the inner extent only).
 
     Returns
     -------
@@ -133,8 +137,8 @@ def box_walls(
     coords, cats = [], []
     for a in range(3):
         inside = lattice_coords(lo[a], hi[a], spacing)
-        below = (lo[a] - k * spacing)[::-1]
-        above = hi[a] + k * spacing
+        below = (lo[a] - k * spacing)[::-1] if not periodic[a] else np.zeros(0)
+        above = hi[a] + k * spacing if not periodic[a] else np.zeros(0)
         coords.append(np.concatenate([below, inside, above]))
         # category: -1 below the inner box, 0 inside, +1 above
         cats.append(np.concatenate([

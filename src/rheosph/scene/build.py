@@ -168,8 +168,9 @@ def _boundary(scene: Scene) -> tuple[np.ndarray, np.ndarray]:
     xs, ids = [np.zeros((0, 3))], [np.zeros(0, dtype=np.int32)]
     for n, obj in enumerate(scene.boundary):
         if isinstance(obj, BoundaryBox):
+            periodic = scene.domain.periodic if scene.domain is not None else (False, False, False)
             x = box_walls(obj.min, obj.max, s, obj.n_layers(scene.particles.smoothing_ratio),
-                          open_top=obj.open_top)
+                          open_top=obj.open_top, periodic=periodic)
         elif isinstance(obj, BoundaryMesh):
             try:
                 v, f = load_mesh(obj.path, obj.scale, obj.translate)

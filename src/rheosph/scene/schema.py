@@ -268,6 +268,36 @@ class MaterialConfig(_Model):
         "kinematic", "How viscosity is given: kinematic (m^2/s) or dynamic (Pa s)",
         unit="-")
 
+    rheology: dict | None = _field(
+        None, "Viscosity model {model = name, parameters...} (rheosph.rheology: newtonian, "
+        "carreau_yasuda, power_law, cross, bingham, herschel_bulkley, casson), in the unit "
+        "of viscosity_kind; unset: Newtonian with `viscosity`", unit="-")
+
+    @field_validator("rheology")
+    @classmethod
+    def _check_rheology(cls, value):
+        if value is None:
+            return value
+        from ..rheology import from_config
+
+        try:
+            from_config(value)
+        except ValueError as exc:
+            raise PydanticCustomError("rheology", "{msg}", {"msg": str(exc)}) from None
+        return value
+
+    def viscosity_model(self):
+        """The viscosity model (a ``rheosph.rheology`` model) in the unit of ``viscosity_kind``."""
+        from ..rheology import Newtonian, from_config
+
+        if self.rheology is None:
+            return Newtonian(mu=float(self.viscosity))
+        return from_config(self.rheology)
+
+    def dynamic_factor(self) -> float:
+        """Factor that turns the model's viscosity into a dynamic one [Pa s]: rho0 or 1."""
+        return float(self.density) if self.viscosity_kind == "kinematic" else 1.0
+
     def kinematic_viscosity(self) -> float:
         """Kinematic viscosity ``nu`` [m^2/s] (``mu / rho0`` when given as dynamic)."""
         if self.viscosity_kind == "kinematic":
@@ -415,6 +445,9 @@ class DomainConfig(_Model):
 
     min: Vec3 = _field(..., "Lower corner of the domain", unit="m")
     max: Vec3 = _field(..., "Upper corner of the domain; > min", unit="m")
+    periodic: tuple[bool, bool, bool] = _field(
+        (False, False, False), "Periodic axes (x, y, z): the domain length is the period; box "
+        "containers get no walls across a periodic axis", unit="-")
 
     @field_validator("max")
     @classmethod
@@ -463,6 +496,13 @@ class PressureConfig(_Model):
     min_iterations: int = _field(2, "Minimum number of iterations", unit="1", ge=1)
     max_iterations: int = _field(
         100, "Maximum number of iterations; >= min_iterations", unit="1", ge=1, le=10000)
+    stiffness: float = _field(
+        1e4, "Explicit solver (solver = \"explicit\"): stiffness k of the equation of state "
+        "p = k (rho - rho0) (paper Eq. 7); the speed of sound is sqrt(k)", unit="m^2/s^2", gt=0,
+        le=1e12)
+    max_density_error: float = _field(
+        0.3, "A step whose summation density exceeds rho0 by more than this fraction anywhere "
+        "fails the run (instability detection)", unit="1", gt=0, le=10)
     warm_start: bool = _field(
         False, "Start from half the previous step's pressure (off: in a tank at rest a cold start "
         "left less velocity noise)", unit="-")
@@ -475,6 +515,25 @@ class PressureConfig(_Model):
             raise PydanticCustomError(
                 "iter_order", "must be >= pressure.min_iterations (= {lo})", {"lo": lo})
         return value
+
+
+class ViscosityConfig(_Model):
+    """``[viscosity]``: how the viscous term is integrated."""
+
+    method: Literal["auto", "implicit", "explicit"] = _field(
+        "auto", "implicit: the paper's Sec. 5 solve (strain-rate form, CG); explicit: a step of "
+        "the viscous force (Morris form for a Newtonian fluid, strain-rate form otherwise); "
+        "auto: implicit when [material] has a rheology model, else explicit", unit="-")
+    tolerance: float = _field(
+        1e-6, "Implicit solve: relative residual of the CG solve", unit="1", gt=0, le=0.1)
+    max_iterations: int = _field(
+        300, "Implicit solve: maximum CG iterations per solve", unit="1", ge=1, le=100000)
+    nonlinear_iterations: int = _field(
+        1, "Implicit solve: Picard updates of mu(gamma_dot) per step (1: mu frozen at the "
+        "strain rate of the velocity after the pressure projection)", unit="1", ge=1, le=50)
+    wall_friction: float = _field(
+        1.0, "Wall friction factor: 1 no-slip walls, 0 walls exert no viscous force", unit="1",
+        ge=0, le=1)
 
 
 class NeighborConfig(_Model):
@@ -523,6 +582,11 @@ class Scene(_Model):
     """
 
     name: str = _field("unnamed", "Name of the scene, used in reports", unit="-")
+    solver: Literal["implicit", "explicit"] = _field(
+        "implicit", "implicit: the paper's method (pressure projection, Algorithm 1, and the "
+        "[viscosity] solve); explicit: the baseline the paper compares with (Andrade et al. 2014: "
+        "equation of state Eq. 7 with pressure.stiffness, explicit viscosity, no projection)",
+        unit="-")
     particles: ParticlesConfig = _field(
         default_factory=ParticlesConfig, description="[particles] table", unit="-")
     material: MaterialConfig = _field(
@@ -540,6 +604,8 @@ class Scene(_Model):
         default_factory=ForcesConfig, description="[forces] table", unit="-")
     pressure: PressureConfig = _field(
         default_factory=PressureConfig, description="[pressure] table", unit="-")
+    viscosity: ViscosityConfig = _field(
+        default_factory=ViscosityConfig, description="[viscosity] table", unit="-")
     neighbors: NeighborConfig = _field(
         default_factory=NeighborConfig, description="[neighbors] table", unit="-")
     output: OutputConfig = _field(

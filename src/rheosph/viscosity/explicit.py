@@ -30,17 +30,27 @@ def viscous_dt_limit(h, rho0, mu_max, factor=0.1):
 
 
 class ExplicitViscosity:
-    """Explicit viscous step with a constant dynamic viscosity field mu [Pa s].
+    """Explicit viscous step.
 
     Parameters
     ----------
     wall : float
         Wall friction factor: 1 = no-slip walls, 0 = walls exert no viscous force.
+    form : "laplacian" or "strain"
+        Morris pair form (Newtonian fluids) or the strain-rate form of Eq. 10.
+    model : rheosph.rheology model or None
+        None: the particles' ``mu`` field is used as it is (constant viscosity). Otherwise
+        mu = dynamic_factor * model(gamma_dot) with the shear rate of the current velocity
+        (the explicit baseline of Andrade et al. 2014).
+    dynamic_factor : float
+        rho0 when the model gives kinematic viscosity [m^2/s], 1 when dynamic [Pa s].
     """
 
-    def __init__(self, wall=1.0, form="strain"):
+    def __init__(self, wall=1.0, form="strain", model=None, dynamic_factor=1.0):
         self.wall = float(wall)
         self.form = form
+        self.model = model
+        self.dynamic_factor = float(dynamic_factor)
         self._n = -1
 
     def _scratch(self, n):
@@ -58,6 +68,9 @@ class ExplicitViscosity:
         self._scratch(d.n)
         strain_rate(d.x, v, rho, d.xb, *d.fluid_lists, d.m, d.vol_b, self.wall, d.h, d.dW, d.period, self._gamma)
         stress_from_strain(self._gamma, mu, self._sigma, gamma_dot)
+        if self.model is not None:
+            mu[:] = self.dynamic_factor * self.model.viscosity(gamma_dot)
+            stress_from_strain(self._gamma, mu, self._sigma, gamma_dot)
         if np.any(mu):
             if self.form == "laplacian":
                 laplacian_viscous_accel(d.x, v, rho, mu, d.xb, *d.fluid_lists, d.m, d.psi_b, self.wall, d.h, d.dW,

@@ -1,0 +1,172 @@
+"""Implicit viscosity solver (paper Sec. 5, Algorithm 2): v(t+dt) = v** + dt/rho div(sigma(v(t+dt))).
+
+The viscosity of each particle comes from its shear rate, the Frobenius norm of the SPH
+strain-rate tensor (Eq. 9 and 22, ``sph.strain_rate``), through the rheology model
+(Eq. 3 for Carreau-Yasuda). The viscous acceleration is the pair form
+
+    a_i = sum_j m (mu_i + mu_j) / (rho_i rho_j) (x_ij . gradW_ij) / (r_ij^2 + 0.01 h^2) v_ij
+
+(Morris et al. 1997, with a no-slip wall term). For the new velocity u the system
+
+    A u = u - dt a_mu(u) = v**
+
+is symmetric positive definite (the pair weights are symmetric in i and j, and m a is a
+weighted graph Laplacian), so it is solved by matrix-free conjugate gradients with the
+exact Jacobi preconditioner, in Numba kernels. The viscosity is frozen at the strain rate
+of the current iterate (Picard); ``nonlinear_iterations`` > 1 re-evaluates mu(gamma_dot)
+with the new velocity and solves again.
+
+Paper deviations. (1) Divergence: the strain-rate form of Eq. 10 written as the adjoint of
+the gradient (``sph.viscous_accel``; A = M + dt G^T mu G, also symmetric) was tried first:
+two first-derivative operators cannot see a velocity that alternates between particle
+layers, and in a Poiseuille channel the solve returned a zig-zag profile four times too
+fast with the wall layer slipping (measured). The pair form sees every pair's velocity
+difference. For flows where mu is constant along the flow direction (channel flows) the
+two agree; in general the pair form drops the term div(mu grad v^T), which vanishes for
+constant mu in incompressible flow. (2) Linearisation (Eq. 24-26): the paper differentiates
+mu(gamma) gamma as if mu were a pure power law, n K (mu0 - mu_inf) gamma^(n-1); rheosph
+keeps the exact model and freezes mu per Picard update, which keeps A symmetric positive
+definite.
+
+The initial guess is v** (the velocity after the pressure projection): the particle
+order changes with the Z-order sort, and v** is within one step's viscous change of the
+solution.
+"""
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from .._numba import PARALLEL
+from ..kernels import kernel_derivative
+from ..rheology.shear import frob6
+from ..sph import laplacian_viscous_accel, pair_vector, strain_rate
+
+
+@njit(**PARALLEL)
+def _jacobi_diagonal(x, rho, mu, xb, ff_start, ff_idx, fb_start, fb_idx, m, vol_b, wall, h, dW, period, dt,
+                     out):
+    """Preconditioner: 1 + dt times the diagonal of the pair (Morris) Laplacian with the same
+    mu, which has the scale of the diagonal of dt G^T mu G / m."""
+    eps2 = 0.01 * h * h
+    for i in prange(x.shape[0]):
+        acc = 0.0
+        for s in range(ff_start[i], ff_start[i + 1]):
+            j = ff_idx[s]
+            if j == i:
+                continue
+            dx, dy, dz, r = pair_vector(x, i, x, j, period)
+            acc -= m * (mu[i] + mu[j]) / (rho[i] * rho[j]) * kernel_derivative(dW, r, h) * r / (r * r + eps2)
+        for s in range(fb_start[i], fb_start[i + 1]):
+            b = fb_idx[s]
+            dx, dy, dz, r = pair_vector(x, i, xb, b, period)
+            acc -= wall * 4.0 * vol_b[b] * mu[i] / rho[i] * kernel_derivative(dW, r, h) * r / (r * r + eps2)
+        out[i] = 1.0 + dt * acc
+
+
+@njit(**PARALLEL)
+def _stress(gamma, mu, sigma, gamma_dot):
+    for i in prange(gamma.shape[0]):
+        gamma_dot[i] = frob6(gamma[i, 0], gamma[i, 1], gamma[i, 2], gamma[i, 3], gamma[i, 4], gamma[i, 5])
+        for c in range(6):
+            sigma[i, c] = mu[i] * gamma[i, c]
+
+
+class ImplicitViscosity:
+    """Implicit viscous step with mu(gamma_dot) from a rheology model.
+
+    Parameters
+    ----------
+    model : rheosph.rheology model
+        Viscosity as a function of the shear rate, in the unit of the material.
+    dynamic_factor : float
+        rho0 when the model gives kinematic viscosity [m^2/s], 1 when dynamic [Pa s].
+    tolerance : float
+        Relative residual |A u - v**| / |v**| at which CG stops.
+    max_iterations : int
+        CG iterations per solve.
+    nonlinear_iterations : int
+        Picard updates of mu per step.
+    wall : float
+        Wall friction factor (1 = no-slip).
+    """
+
+    def __init__(self, model, dynamic_factor=1.0, tolerance=1e-6, max_iterations=300, nonlinear_iterations=1,
+                 wall=1.0):
+        self.model = model
+        self.dynamic_factor = float(dynamic_factor)
+        self.tolerance = float(tolerance)
+        self.max_iterations = int(max_iterations)
+        self.nonlinear_iterations = int(nonlinear_iterations)
+        self.wall = float(wall)
+        self._n = -1
+
+    def _scratch(self, n):
+        if n != self._n:
+            self._gamma = np.zeros((n, 6))
+            self._sigma = np.zeros((n, 6))
+            self._acc = np.zeros((n, 3))
+            self._gd = np.zeros(n)
+            self._diag = np.zeros(n)
+            self._n = n
+
+    def _strain(self, d, u, rho):
+        strain_rate(d.x, u, rho, d.xb, *d.fluid_lists, d.m, d.vol_b, self.wall, d.h, d.dW, d.period, self._gamma)
+
+    def _matvec(self, d, u, rho, mu, dt):
+        """A u = u - dt a_mu(u), (N,3), with the pair form of the viscous acceleration."""
+        laplacian_viscous_accel(d.x, u, rho, mu, d.xb, *d.fluid_lists, d.m, d.psi_b, self.wall, d.h, d.dW,
+                                d.period, self._acc)
+        return u - dt * self._acc
+
+    def update_viscosity(self, d, u, rho, mu, gamma_dot):
+        """mu = factor * model(gamma_dot(u)) [Pa s] and gamma_dot [1/s], in place."""
+        self._scratch(d.n)
+        self._strain(d, u, rho)
+        _stress(self._gamma, mu, self._sigma, gamma_dot)
+        mu[:] = self.dynamic_factor * self.model.viscosity(gamma_dot)
+
+    def apply(self, d, v, rho, mu, gamma_dot, dt):
+        """Replace ``v`` (v**, N x 3) [m/s] by v(t + dt) in place; write ``mu`` [Pa s] and
+        ``gamma_dot`` [1/s]. Returns (CG iterations summed over the Picard updates, final
+        relative residual)."""
+        n = d.n
+        self._scratch(n)
+        b = v.copy()
+        u = v
+        total = 0
+        rel = 0.0
+        bnorm = math.sqrt(float(np.sum(b * b)))
+        for _ in range(self.nonlinear_iterations):
+            self.update_viscosity(d, u, rho, mu, gamma_dot)
+            if bnorm == 0.0 or not np.any(mu):
+                break
+            _jacobi_diagonal(d.x, rho, mu, d.xb, *d.fluid_lists, d.m, d.vol_b, self.wall, d.h, d.dW, d.period, dt,
+                             self._diag)
+            inv = (1.0 / self._diag)[:, None]
+            r = b - self._matvec(d, u, rho, mu, dt)
+            z = r * inv
+            p = z.copy()
+            rz = float(np.sum(r * z))
+            it = 0
+            rel = math.sqrt(float(np.sum(r * r))) / bnorm
+            while rel > self.tolerance and it < self.max_iterations:
+                Ap = self._matvec(d, p, rho, mu, dt)
+                pAp = float(np.sum(p * Ap))
+                if pAp <= 0.0:
+                    break
+                step = rz / pAp
+                u += step * p
+                r -= step * Ap
+                z = r * inv
+                rz_new = float(np.sum(r * z))
+                p = z + (rz_new / rz) * p
+                rz = rz_new
+                it += 1
+                rel = math.sqrt(float(np.sum(r * r))) / bnorm
+            total += it
+        # shear rate of the final velocity, for the output
+        self._strain(d, u, rho)
+        _stress(self._gamma, mu, self._sigma, gamma_dot)
+        return total, rel

@@ -1,0 +1,147 @@
+"""Channel flows against analytical and semi-analytical references, start-up Poiseuille
+flow against its series solution, and the implicit solver's stability at large steps.
+
+The channel is periodic in x and y, with walls at z = 0 and z = H, driven by a body
+acceleration g along x. In steady state the shear stress is rho g (H/2 - z); for a
+generalised Newtonian fluid with kinematic viscosity nu(gamma_dot) the reference solves
+nu(sqrt(2) |u'|) u' = g (H/2 - z) for u'(z) (rheosph's shear rate is the Frobenius norm of
+grad v + grad v^T, sqrt(2) |u'| in simple shear) and integrates u from the wall.
+"""
+
+import math
+
+import numpy as np
+import pytest
+from scipy.integrate import cumulative_trapezoid
+from scipy.optimize import brentq
+
+from rheosph import Simulation, SimulationError, load_scene
+from rheosph.rheology import from_config
+
+H = 0.1  # channel height [m]
+
+
+def channel(n_layers, rheology, g, end, dt=1e-3, method="auto"):
+    s = H / n_layers
+    L = 8 * s
+    return load_scene({
+        "particles": {"spacing": s},
+        "material": {"rheology": rheology},
+        "fluid": [{"shape": "box", "min": [0, 0, 0], "max": [L, L, H]}],
+        "boundary": [{"type": "box", "min": [0, 0, 0], "max": [L, L, H], "open_top": False}],
+        "domain": {"min": [0, 0, -4 * s], "max": [L, L, H + 4 * s], "periodic": [True, True, False]},
+        "forces": {"gravity": [0, 0, 0], "body_acceleration": [g, 0, 0]},
+        "time": {"mode": "fixed", "dt": dt, "end": end},
+        "viscosity": {"method": method},
+    })
+
+
+def layer_profile(sim):
+    """(layer centres z, mean u_x per layer) of a channel run."""
+    s = sim.spacing
+    z = sim.particles.x[:, 2]
+    k = np.floor(z / s).astype(int)
+    layers = np.unique(k)
+    return (layers + 0.5) * s, np.array([sim.particles.v[k == q, 0].mean() for q in layers])
+
+
+def steady_reference(rheology, g, z):
+    model = from_config(rheology)
+
+    def dudz(zz):
+        tau = g * (H / 2 - zz)
+        if tau == 0.0:
+            return 0.0
+        f = lambda q: model.viscosity(np.array([math.sqrt(2.0) * abs(q)]))[0] * q - tau  # noqa: E731
+        return brentq(f, 0.0, 1e6, xtol=1e-15) if tau > 0 else brentq(f, -1e6, 0.0, xtol=1e-15)
+
+    zf = np.linspace(0.0, H, 4001)
+    uf = cumulative_trapezoid([dudz(q) for q in zf], zf, initial=0.0)
+    return np.interp(z, zf, uf)
+
+
+CASES = {
+    "newtonian": ({"model": "newtonian", "mu": 1.0}, 8.0, 0.1),
+    "power_law": ({"model": "power_law", "K": 0.5, "n": 0.5, "mu_min": 1e-3, "mu_max": 50.0}, 20.0, 0.4),
+    "carreau_yasuda": ({"model": "carreau_yasuda", "mu0": 2.0, "mu_inf": 0.2, "K": 1.0, "alpha": 0.5, "n": -0.5},
+                       50.0, 0.4),
+}
+
+
+@pytest.mark.parametrize("name", sorted(CASES))
+def test_steady_channel_flow_matches_reference(name):
+    rheology, g, end = CASES[name]
+    sim = Simulation(channel(10, rheology, g, end))
+    sim.run()
+    z, u = layer_profile(sim)
+    ref = steady_reference(rheology, g, z)
+    err = np.sqrt(np.mean((u - ref) ** 2)) / ref.max()
+    assert err < 0.05
+    assert all(st.viscosity_iterations > 0 for st in sim.stats)
+
+
+def test_newtonian_channel_converges_with_resolution():
+    rheology, g, end = CASES["newtonian"]
+    errs = []
+    for n in (5, 10, 20):
+        sim = Simulation(channel(n, rheology, g, end))
+        sim.run()
+        z, u = layer_profile(sim)
+        ref = steady_reference(rheology, g, z)
+        errs.append(np.sqrt(np.mean((u - ref) ** 2)) / ref.max())
+    assert errs[0] > errs[1] > errs[2]
+    assert errs[2] < 0.01
+    assert math.log(errs[0] / errs[2], 4) > 1.0  # observed order > 1
+
+
+def startup_series(z, t, g, nu, terms=200):
+    """Plane Poiseuille flow started from rest (Morris, Fox & Zhu 1997, Eq. 22), walls at 0 and H."""
+    u = g / (2 * nu) * z * (H - z)
+    for k in range(terms):
+        n = 2 * k + 1
+        u -= 4 * g * H**2 / (nu * math.pi**3 * n**3) * np.sin(n * math.pi * z / H) \
+            * math.exp(-(n * math.pi) ** 2 * nu * t / H**2)
+    return u
+
+
+def test_startup_poiseuille_matches_series_solution():
+    g, nu = 8.0, 1.0
+    sim = Simulation(channel(10, {"model": "newtonian", "mu": nu}, g, 0.02, dt=2e-4))
+    peak = g * H**2 / (8 * nu)
+    for t in (0.002, 0.005, 0.02):
+        sim.run(until=t)
+        z, u = layer_profile(sim)
+        err = np.sqrt(np.mean((u - startup_series(z, t, g, nu)) ** 2)) / peak
+        assert err < 0.05, (t, err)
+
+
+def viscous_column(method, dt, end):
+    solver = "explicit" if method == "explicit" else "implicit"
+    return load_scene({
+        "solver": solver,
+        "particles": {"spacing": 0.05},
+        "material": {"viscosity": 2.0, "rheology": {"model": "newtonian", "mu": 2.0}},
+        "fluid": [{"shape": "box", "min": [0, 0, 0], "max": [0.4, 0.4, 1.2]}],
+        "boundary": [{"type": "box", "min": [0, 0, 0], "max": [1.6, 0.4, 1.4], "open_top": False}],
+        "time": {"mode": "fixed", "dt": dt, "end": end},
+        "viscosity": {"method": method},
+    })
+
+
+def test_implicit_is_stable_where_explicit_blows_up():
+    """A tall column of nu = 2 m^2/s at dt = 3e-4 s (the paper's Fig. 4c/4d step): the explicit step is above its
+    viscous limit and is detected unstable; the
+    implicit solve runs. At a step below the limit the explicit run agrees with it."""
+    with pytest.raises(SimulationError) as info:
+        Simulation(viscous_column("explicit", 3e-4, 0.2)).run()
+    assert "density" in info.value.cause or "particle" in info.value.cause or "NaN" in info.value.cause
+    implicit = Simulation(viscous_column("implicit", 3e-4, 0.1))
+    implicit.run()
+    assert np.isfinite(implicit.particles.v).all()
+    explicit = Simulation(viscous_column("explicit", 1e-4, 0.1))
+    explicit.run()
+    vi = np.linalg.norm(implicit.particles.v, axis=1)
+    ve = np.linalg.norm(explicit.particles.v, axis=1)
+    assert abs(vi.mean() - ve.mean()) < 0.1 * ve.mean()
+    zi, ze = implicit.particles.x[:, 2], explicit.particles.x[:, 2]
+    assert abs(zi.mean() - ze.mean()) < 0.01 * ze.mean()
