@@ -1,0 +1,48 @@
+"""Channel-flow validation: steady plane Poiseuille flow of a Newtonian, a power-law and a
+Carreau-Yasuda fluid at three resolutions, against the references of tests/test_viscosity.py.
+
+    python benchmarks/validate.py               # 5, 10, 20 layers across the channel
+    python benchmarks/validate.py --layers 10 20 40
+
+Prints the L2 error of the layer-averaged velocity relative to the peak velocity and the
+observed order of convergence between successive resolutions.
+"""
+
+import argparse
+import math
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+
+import numpy as np  # noqa: E402
+
+from rheosph import Simulation  # noqa: E402
+from test_viscosity import CASES, channel, layer_profile, steady_reference  # noqa: E402
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--layers", type=int, nargs="+", default=[5, 10, 20])
+    args = ap.parse_args(argv)
+    print(f"{'fluid':<16} {'layers':>6} {'particles':>9} {'L2/peak':>9} {'order':>6} {'CG its/step':>11} {'s':>6}")
+    for name, (rheology, g, end) in CASES.items():
+        prev = None
+        for n in args.layers:
+            t0 = time.perf_counter()
+            sim = Simulation(channel(n, rheology, g, end))
+            sim.run()
+            z, u = layer_profile(sim)
+            ref = steady_reference(rheology, g, z)
+            err = float(np.sqrt(np.mean((u - ref) ** 2)) / ref.max())
+            order = "" if prev is None else f"{math.log(prev[1] / err) / math.log(n / prev[0]):6.2f}"
+            its = np.mean([st.viscosity_iterations for st in sim.stats])
+            print(f"{name:<16} {n:>6} {sim.particles.n:>9} {err:>9.4f} {order:>6} {its:>11.1f} "
+                  f"{time.perf_counter() - t0:>6.1f}", flush=True)
+            prev = (n, err)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
