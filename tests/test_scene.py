@@ -92,7 +92,7 @@ def test_dict_source_gets_defaults_and_is_not_modified():
     assert scene.particles.kernel == "cubic_spline"
     assert scene.particles.h == pytest.approx(0.2)
     assert scene.boundary == [] and scene.domain is None
-    assert scene.output.fields == ["velocity", "density", "pressure"]
+    assert scene.output.fields == ["velocity", "density", "pressure", "viscosity", "shear_rate"]
     assert scene.forces.gravity == (0.0, 0.0, -9.81)
 
 

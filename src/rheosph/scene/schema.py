@@ -552,7 +552,7 @@ class OutputConfig(_Model):
 
     interval: float = _field(0.04, "Simulated time between output frames", unit="s", gt=0)
     fields: list[OutputField] = _field(
-        default_factory=lambda: ["velocity", "density", "pressure"],
+        default_factory=lambda: ["velocity", "density", "pressure", "viscosity", "shear_rate"],
         description="Particle fields written in each frame (positions always are): "
         "velocity, density, pressure, viscosity, shear_rate",
         unit="-")
