@@ -29,6 +29,7 @@ from rich.text import Text
 
 from rheosph.cli import run as _run
 from rheosph.cli import scenes as _scenes
+from rheosph.cli import render as _render
 from rheosph.errors import SceneError, SimulationError
 from rheosph.io.writer import rheosph_version
 
@@ -51,6 +52,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     _run.add_parser(sub)
     _scenes.add_parser(sub)
+    _render.add_parser(sub)
     return parser
 
 

@@ -1,0 +1,111 @@
+"""Render a run's frames (``frames/*.vtp`` + ``series.pvd``) to PNG images and an MP4.
+
+The particles are drawn as points in a 3D view with matplotlib's Agg backend (no display
+needed), coloured by speed [m/s] or by a scalar point field (``viscosity`` [Pa s],
+``pressure`` [Pa], ...), with one colour scale for the whole run. The MP4 is written by
+imageio with the ffmpeg binary that the imageio-ffmpeg wheel ships.
+
+pyvista/VTK offscreen was the other candidate; matplotlib was chosen because it draws
+headless everywhere from its wheel (no OpenGL or OSMesa on the machine), which CI needs.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from ..io.vtp import read_polydata, read_pvd
+
+
+def _field_values(points, data, field):
+    if field == "speed":
+        return np.linalg.norm(data["velocity"], axis=1)
+    if field not in data:
+        raise ValueError(f"field {field!r} is not in the frames (they have: {', '.join(sorted(data))}; "
+                         "or 'speed')")
+    values = np.asarray(data[field])
+    return np.linalg.norm(values, axis=1) if values.ndim == 2 else values
+
+
+def render_run(run_dir, out_dir=None, field="speed", size=(6.4, 4.8), dpi=100, mp4=True, fps=8,
+               progress=None, elev=20.0, azim=-60.0, max_points=200_000):
+    """Render every frame of ``run_dir``; return the list of PNG paths (and the MP4 path last).
+
+    Parameters
+    ----------
+    run_dir : path
+        Output folder of ``rheosph run`` (holds ``series.pvd``, ``frames/``, maybe ``boundary.vtp``).
+    out_dir : path, optional
+        Where to write ``render/frame_00000.png``..., default ``run_dir/render``.
+    field : str
+        ``speed`` or a point field of the frames (``viscosity``, ``pressure``, ``density``, ...).
+    progress : callable(done, total), optional
+        Called after each image (the CLI passes a rich progress bar).
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    run_dir = Path(run_dir)
+    entries = read_pvd(run_dir / "series.pvd")
+    if not entries:
+        raise ValueError(f"{run_dir / 'series.pvd'} lists no frames")
+    out_dir = Path(out_dir) if out_dir is not None else run_dir / "render"
+    out_dir.mkdir(parents=True, exist_ok=True)
+    frames = [(t, run_dir / f) for t, f in entries]
+
+    # one colour scale and one view box for the whole run
+    lo, hi = np.full(3, np.inf), np.full(3, -np.inf)
+    vmax = 0.0
+    for _, f in frames:
+        pts, data = read_polydata(f)
+        if len(pts):
+            lo, hi = np.minimum(lo, pts.min(0)), np.maximum(hi, pts.max(0))
+            vmax = max(vmax, float(np.nanmax(_field_values(pts, data, field))))
+    boundary = run_dir / "boundary.vtp"
+    if boundary.is_file():
+        bpts, _ = read_polydata(boundary)
+        if len(bpts):
+            lo, hi = np.minimum(lo, bpts.min(0)), np.maximum(hi, bpts.max(0))
+    vmax = vmax if vmax > 0 else 1.0
+
+    paths = []
+    for k, (t, f) in enumerate(frames):
+        pts, data = read_polydata(f)
+        values = _field_values(pts, data, field)
+        if len(pts) > max_points:
+            keep = np.random.default_rng(0).choice(len(pts), max_points, replace=False)
+            pts, values = pts[keep], values[keep]
+        fig = plt.figure(figsize=size, dpi=dpi)
+        ax = fig.add_subplot(projection="3d")
+        sc = ax.scatter(pts[:, 0], pts[:, 1], pts[:, 2], c=values, s=1.0, cmap="viridis", vmin=0.0, vmax=vmax,
+                        depthshade=False, linewidths=0)
+        ax.set_xlim(lo[0], hi[0])
+        ax.set_ylim(lo[1], hi[1])
+        ax.set_zlim(lo[2], hi[2])
+        ax.set_box_aspect(np.maximum(hi - lo, 1e-9))
+        ax.view_init(elev=elev, azim=azim)
+        ax.set_xlabel("x [m]")
+        ax.set_ylabel("y [m]")
+        ax.set_zlabel("z [m]")
+        unit = {"speed": "m/s", "viscosity": "Pa s", "pressure": "Pa", "density": "kg/m^3",
+                "shear_rate": "1/s"}.get(field, "")
+        fig.colorbar(sc, ax=ax, shrink=0.7, label=f"{field} [{unit}]" if unit else field)
+        ax.set_title(f"t = {t:.3f} s")
+        path = out_dir / f"frame_{k:05d}.png"
+        fig.savefig(path)
+        plt.close(fig)
+        paths.append(path)
+        if progress is not None:
+            progress(k + 1, len(frames))
+    if mp4:
+        import imageio.v2 as imageio
+
+        movie = out_dir / "movie.mp4"
+        with imageio.get_writer(movie, fps=fps, codec="libx264", quality=7, macro_block_size=1) as w:
+            for path in paths:
+                w.append_data(imageio.imread(path))
+        paths.append(movie)
+    return paths
