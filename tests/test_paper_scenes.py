@@ -34,3 +34,15 @@ def test_paper_scene_smoke_run(name):
         st = sim.step()
     assert np.isfinite(sim.particles.v).all()
     assert st.density_error_avg < 0.01
+
+
+def test_cli_runs_a_paper_scene_by_name(tmp_path):
+    import subprocess
+    import sys
+
+    root = Path(__file__).resolve().parents[1]
+    r = subprocess.run([sys.executable, "-m", "rheosph.cli.main", "run", "paper/water-column-newtonian",
+                        "--out", str(tmp_path / "out"), "--until", "0.0009", "--quiet"],
+                       capture_output=True, text=True, cwd=root)
+    assert r.returncode == 0, r.stderr
+    assert (tmp_path / "out" / "stats.csv").is_file()

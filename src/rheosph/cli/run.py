@@ -105,9 +105,10 @@ def _make_simulation(scene):
 
 
 def _scene_source(text: str):
-    """A path if ``text`` names a file (or looks like one), else a built-in scene name."""
+    """A path if ``text`` names a file (or ends in .toml), else a scene name: a built-in one
+    (``default``) or one of the repository's ``scenes/`` (``paper/water-column-newtonian``)."""
     path = Path(text)
-    if path.exists() or path.suffix == ".toml" or len(path.parts) > 1:
+    if path.exists() or path.suffix == ".toml":
         return path
     return text
 

@@ -2,7 +2,8 @@
 
 The particles are drawn as points in a 3D view with matplotlib's Agg backend (no display
 needed), coloured by speed [m/s] or by a scalar point field (``viscosity`` [Pa s],
-``pressure`` [Pa], ...), with one colour scale for the whole run. The MP4 is written by
+``pressure`` [Pa], ...), with one colour scale for the whole run: 0 to the largest 99.5th
+percentile over the frames, so that a few splash particles do not wash out the colours. The MP4 is written by
 imageio with the ffmpeg binary that the imageio-ffmpeg wheel ships.
 
 pyvista/VTK offscreen was the other candidate; matplotlib was chosen because it draws
@@ -63,7 +64,7 @@ def render_run(run_dir, out_dir=None, field="speed", size=(6.4, 4.8), dpi=100, m
         pts, data = read_polydata(f)
         if len(pts):
             lo, hi = np.minimum(lo, pts.min(0)), np.maximum(hi, pts.max(0))
-            vmax = max(vmax, float(np.nanmax(_field_values(pts, data, field))))
+            vmax = max(vmax, float(np.nanpercentile(_field_values(pts, data, field), 99.5)))
     boundary = run_dir / "boundary.vtp"
     if boundary.is_file():
         bpts, _ = read_polydata(boundary)

@@ -44,13 +44,15 @@ _BUILTIN_FOLDER = "builtin"
 
 
 def _repo_scenes_dir() -> Path | None:
-    """The ``scenes/`` folder at the repository root (next to ``src/``), if there is one."""
+    """The ``scenes/`` folder at the repository root (next to ``src/``) when rheosph runs
+    from a source checkout, else ``./scenes`` of the current folder (an installed package
+    run from the repository), if there is one."""
     here = Path(__file__).resolve()
     # .../<root>/src/rheosph/scene/load.py
     src = here.parents[2]
-    if src.name != "src":
-        return None
-    folder = src.parent / "scenes"
+    if src.name == "src" and (src.parent / "scenes").is_dir():
+        return src.parent / "scenes"
+    folder = Path.cwd() / "scenes"
     return folder if folder.is_dir() else None
 
 
