@@ -1,8 +1,8 @@
 """Reproduce the paper's Table 3: the rows run at the paper's settings, side by side with
 the paper's reported compute time per frame (a frame is 1/16 s of simulated time).
 
-    python benchmarks/paper_table3.py                 # 0.25 s of simulated time per row
-    python benchmarks/paper_table3.py --seconds 2.0   # the paper's full two seconds
+    python benchmarks/paper_table3.py                  # the paper's two seconds per row
+    python benchmarks/paper_table3.py --seconds 0.75   # shorter (docs/paper.md used this)
 
 Each row runs for ``--seconds`` of simulated time (row 4b, explicit at dt = 2.5e-6 s, for
 1/100 of that) and the time per frame is extrapolated linearly from it; the output says so.
@@ -59,7 +59,8 @@ def run_row(scene_name, seconds):
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--seconds", type=float, default=0.25, help="simulated seconds per row (4b: 1/100 of it)")
+    ap.add_argument("--seconds", type=float, default=2.0,
+                    help="simulated seconds per row (4b: 1/100 of it); default: the paper's 2 s")
     ap.add_argument("--rows", nargs="+", default=[r[0] for r in ROWS])
     args = ap.parse_args(argv)
     print(f"machine: {os.cpu_count()} cores; each row simulated for {args.seconds:g} s "
