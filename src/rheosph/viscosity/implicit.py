@@ -40,8 +40,8 @@ from numba import njit, prange
 
 from .._numba import PARALLEL
 from ..kernels import kernel_derivative
-from ..rheology.shear import frob6
 from ..sph import laplacian_viscous_accel, pair_vector, strain_rate
+from .explicit import stress_from_strain
 
 
 @njit(**PARALLEL)
@@ -63,14 +63,6 @@ def _jacobi_diagonal(x, rho, mu, xb, ff_start, ff_idx, fb_start, fb_idx, m, vol_
             dx, dy, dz, r = pair_vector(x, i, xb, b, period)
             acc -= wall * 4.0 * vol_b[b] * mu[i] / rho[i] * kernel_derivative(dW, r, h) * r / (r * r + eps2)
         out[i] = 1.0 + dt * acc
-
-
-@njit(**PARALLEL)
-def _stress(gamma, mu, sigma, gamma_dot):
-    for i in prange(gamma.shape[0]):
-        gamma_dot[i] = frob6(gamma[i, 0], gamma[i, 1], gamma[i, 2], gamma[i, 3], gamma[i, 4], gamma[i, 5])
-        for c in range(6):
-            sigma[i, c] = mu[i] * gamma[i, c]
 
 
 class ImplicitViscosity:
@@ -107,7 +99,6 @@ class ImplicitViscosity:
             self._gamma = np.zeros((n, 6))
             self._sigma = np.zeros((n, 6))
             self._acc = np.zeros((n, 3))
-            self._gd = np.zeros(n)
             self._diag = np.zeros(n)
             self._n = n
 
@@ -124,7 +115,7 @@ class ImplicitViscosity:
         """mu = factor * model(gamma_dot(u)) [Pa s] and gamma_dot [1/s], in place."""
         self._scratch(d.n)
         self._strain(d, u, rho)
-        _stress(self._gamma, mu, self._sigma, gamma_dot)
+        stress_from_strain(self._gamma, mu, self._sigma, gamma_dot)
         mu[:] = self.dynamic_factor * self.model.viscosity(gamma_dot)
 
     def apply(self, d, v, rho, mu, gamma_dot, dt):
@@ -168,5 +159,5 @@ class ImplicitViscosity:
             total += it
         # shear rate of the final velocity, for the output
         self._strain(d, u, rho)
-        _stress(self._gamma, mu, self._sigma, gamma_dot)
+        stress_from_strain(self._gamma, mu, self._sigma, gamma_dot)
         return total, rel
