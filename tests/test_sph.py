@@ -25,8 +25,7 @@ def make(x, xb=None, h=0.1, m=1.0, psi=None, periodic=(False, False, False), lo=
     fb = query(x, xb, bin_points(xb, grid), grid, h)
     bf = query(xb, x, bin_points(x, grid), grid, h)
     psi = np.ones(len(xb)) if psi is None else psi
-    return Discretisation(x, xb, ff.start, ff.idx, fb.start, fb.idx, m, psi, psi / 1000.0, h, W, dW, grid.period,
-                          bf.start, bf.idx)
+    return Discretisation.build(x, xb, ff, fb, bf, m, psi, psi / 1000.0, h, W, grid.period)
 
 
 def test_density_matches_pairwise_sum_with_boundary():
@@ -65,7 +64,7 @@ def test_pressure_forces_conserve_linear_and_angular_momentum():
     rho = rng.uniform(900, 1100, 800)
     kappa = rng.uniform(0, 50, 800)
     a = np.zeros((800, 3))
-    pressure_accel_walls(d.x, kappa / rho, np.zeros(0), d.xb, *d.fluid_lists, d.m, d.psi_b, d.h, dW, d.period, a)
+    pressure_accel_walls(d.x, kappa / rho, np.zeros(0), d.xb, *d.fluid_factor_lists, d.m, d.psi_b, d.period, a)
     F = d.m * a
     scale = np.abs(F).max()
     assert scale > 0
@@ -81,7 +80,7 @@ def test_viscous_forces_conserve_linear_momentum():
     rho = rng.uniform(900, 1100, 800)
     sigma = rng.normal(size=(800, 6))
     a = np.zeros((800, 3))
-    viscous_accel(d.x, rho, sigma, d.xb, *d.fluid_lists, d.m, d.vol_b, 1.0, d.h, dW, d.period, a)
+    viscous_accel(d.x, rho, sigma, d.xb, *d.fluid_factor_lists, d.m, d.vol_b, 1.0, d.period, a)
     F = d.m * a
     np.testing.assert_allclose(F.sum(axis=0), 0.0, atol=1e-12 * np.abs(F).max() * 800)
 
@@ -99,7 +98,7 @@ def test_strain_rate_of_linear_field_on_lattice_interior():
         alpha = np.zeros(len(x))
         density_alpha(d.x, d.xb, *d.fluid_lists, d.m, d.psi_b, d.h, W, dW, d.period, rho, alpha)
         g6 = np.zeros((len(x), 6))
-        strain_rate(d.x, x @ A.T, rho, d.xb, *d.fluid_lists, d.m, d.vol_b, 0.0, d.h, dW, d.period, g6)
+        strain_rate(d.x, x @ A.T, rho, d.xb, *d.fluid_factor_lists, d.m, d.vol_b, 0.0, d.period, g6)
         inner = np.all((x > 0.3) & (x < 0.7), axis=1)
         G = g6[inner]
         got = np.stack([G[:, 0], G[:, 3], G[:, 4], G[:, 3], G[:, 1], G[:, 5], G[:, 4], G[:, 5], G[:, 2]], 1)
@@ -119,9 +118,9 @@ def test_viscous_operator_is_symmetric_under_mass_inner_product():
 
     def B(u):
         g = np.zeros((400, 6))
-        strain_rate(d.x, u, rho, d.xb, *d.fluid_lists, d.m, d.vol_b, 1.0, d.h, dW, d.period, g)
+        strain_rate(d.x, u, rho, d.xb, *d.fluid_factor_lists, d.m, d.vol_b, 1.0, d.period, g)
         a = np.zeros((400, 3))
-        viscous_accel(d.x, rho, mu[:, None] * g, d.xb, *d.fluid_lists, d.m, d.vol_b, 1.0, d.h, dW, d.period, a)
+        viscous_accel(d.x, rho, mu[:, None] * g, d.xb, *d.fluid_factor_lists, d.m, d.vol_b, 1.0, d.period, a)
         return d.m * (u - 1e-2 * a)
 
     for _ in range(3):
@@ -136,7 +135,7 @@ def test_divergence_of_uniform_translation_is_zero():
     d = make(x, h=0.1, m=0.125)
     v = np.tile([0.3, -1.0, 2.0], (len(x), 1))
     out, outb = np.zeros(len(x)), np.zeros(0)
-    divergence_all(d.x, v, d.xb, *d.fluid_lists, d.bf_start, d.bf_idx, d.m, d.psi_b, d.h, dW, d.period, out, outb)
+    divergence_all(d.x, v, d.xb, *d.pressure_lists, d.m, d.psi_b, d.period, out, outb)
     np.testing.assert_allclose(out, 0.0, atol=1e-9)
 
 
@@ -159,9 +158,9 @@ def test_pressure_update_is_the_transpose_of_the_density_prediction():
         v = rng.normal(size=(nf, 3))
         pf, pb = rng.normal(size=nf), rng.normal(size=nb)
         df, db = np.zeros(nf), np.zeros(nb)
-        divergence_all(d.x, v, d.xb, *d.fluid_lists, d.bf_start, d.bf_idx, d.m, d.psi_b, d.h, dW, d.period, df, db)
+        divergence_all(d.x, v, d.xb, *d.pressure_lists, d.m, d.psi_b, d.period, df, db)
         a = np.zeros((nf, 3))
-        pressure_accel_walls(d.x, pf, pb, d.xb, *d.fluid_lists, d.m, d.psi_b, d.h, dW, d.period, a)
+        pressure_accel_walls(d.x, pf, pb, d.xb, *d.fluid_factor_lists, d.m, d.psi_b, d.period, a)
         lhs = df @ pf + db @ pb
         assert np.abs(db).max() > 0  # the walls take part
         assert lhs == pytest.approx(-np.sum(v * a), rel=1e-10)
@@ -179,6 +178,7 @@ def test_diagonal_of_the_pressure_system():
     for row in (0, 17, nf + 3, nf + 40):
         e = np.zeros(nf + nb)
         e[row] = 1.0
-        pressure_accel_walls(d.x, e[:nf], e[nf:], d.xb, *d.fluid_lists, d.m, d.psi_b, d.h, dW, d.period, a)
+        pressure_accel_walls(d.x, e[:nf], e[nf:], d.xb, *d.fluid_factor_lists, d.m, d.psi_b, d.period, a)
         expected = rho[row] / alpha[row] if row < nf else diag_b[row - nf]
-        assert np.sum(a * a) == pytest.approx(expected, rel=1e-10)
+        # the operators use float32 pair factors (sph.grad_factors), the diagonal float64
+        assert np.sum(a * a) == pytest.approx(expected, rel=1e-6)

@@ -12,14 +12,17 @@ import numpy as np
 
 from .diagnostics import StepStats, check_particles, kinetic_energy
 from .errors import SimulationError
-from .neighbors import Grid, bin_points, morton_order, query
+from .neighbors import Grid, active_transpose, bin_points, morton_order, query
 from .sph import Discretisation, density_alpha
 
 
 class NeighborSearch:
     """Fluid-fluid and fluid-boundary neighbour lists on a fixed grid.
 
-    Static boundary particles are binned once; the fluid is re-binned every step.
+    Static boundary particles are binned once; the fluid is re-binned every step. Only the
+    boundary particles within reach of the fluid ("active") take part in a step: their
+    fluid neighbours come from transposing the fluid-boundary lists, so walls far from the
+    fluid (most of a large container) cost nothing per step.
     """
 
     def __init__(self, grid: Grid, xb: np.ndarray, h: float):
@@ -27,18 +30,29 @@ class NeighborSearch:
         self.h = float(h)
         self.xb = np.ascontiguousarray(xb, dtype=np.float64).reshape(-1, 3)
         self.boundary_cells = bin_points(self.xb, grid)
+        self._pairs = {"ff": 0, "fb": 0}  # last step's pair counts: the next query's capacity
 
     def boundary_self(self):
         """Boundary-boundary lists (self included), for the boundary volumes."""
         return query(self.xb, self.xb, self.boundary_cells, self.grid, self.h)
 
     def update(self, x: np.ndarray):
-        """Return the fluid-fluid, fluid-boundary and boundary-fluid NeighborLists for ``x``."""
+        """Neighbour lists for fluid positions ``x`` [m].
+
+        Returns ``(ff, fb, bf, active)``: fluid-fluid lists; fluid-boundary lists whose
+        indices count within ``active``, the boundary particles with a fluid neighbour;
+        and the fluid neighbours of each active boundary particle.
+        """
         cells = bin_points(x, self.grid)
-        ff = query(x, x, cells, self.grid, self.h)
-        fb = query(x, self.xb, self.boundary_cells, self.grid, self.h)
-        bf = query(self.xb, x, cells, self.grid, self.h)
-        return ff, fb, bf
+        ff = query(x, x, cells, self.grid, self.h, capacity=self._capacity("ff"))
+        fb = query(x, self.xb, self.boundary_cells, self.grid, self.h, capacity=self._capacity("fb"))
+        self._pairs["ff"], self._pairs["fb"] = ff.idx.shape[0], fb.idx.shape[0]
+        active, fb, bf = active_transpose(fb, self.xb.shape[0])
+        return ff, fb, bf, active
+
+    def _capacity(self, kind: str) -> int:
+        last = self._pairs[kind]
+        return last + last // 16 + 1024 if last else 0
 
     def sort_order(self, x: np.ndarray) -> np.ndarray:
         """Z-order permutation of the fluid particles."""
@@ -93,10 +107,10 @@ class Stepper:
 
     def discretise(self, state) -> Discretisation:
         """Neighbour lists for the current positions, bundled for the operators."""
-        ff, fb, bf = self.search.update(state.x)
+        ff, fb, bf, active = self.search.update(state.x)
         b = self.boundary
-        return Discretisation(state.x, b.x, ff.start, ff.idx, fb.start, fb.idx, self.m, b.psi, b.volume,
-                              self.h, self.W, self.dW, self.period, bf.start, bf.idx)
+        return Discretisation.build(state.x, b.x[active], ff, fb, bf, self.m, b.psi[active], b.volume[active],
+                                    self.h, self.dW, self.period, active)
 
     def step(self, state, dt: float, index: int, t: float) -> StepStats:
         """Advance ``state`` in place from time t to t + dt [s]; return the step's statistics."""

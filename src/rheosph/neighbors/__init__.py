@@ -6,12 +6,13 @@ Public API
 ``bin_points``        counting sort of points into cells -> ``CellIndex``
 ``query``             fixed-radius neighbours of query points among binned sources, CSR
 ``NeighborList``      CSR arrays ``start`` (N+1,) and ``idx`` (M,)
+``active_transpose``  lists restricted to the sources that occur, and their transpose
 ``morton_order``      a permutation along the Z-order curve of the cells
 ``brute_force``       O(N^2) reference (tests)
 """
 
-from .grid import CellIndex, Grid, NeighborList, bin_points, query
+from .grid import CellIndex, Grid, NeighborList, active_transpose, bin_points, query
 from .zsort import morton_order
 from .brute import brute_force
 
-__all__ = ["Grid", "CellIndex", "NeighborList", "bin_points", "query", "morton_order", "brute_force"]
+__all__ = ["Grid", "CellIndex", "NeighborList", "bin_points", "query", "active_transpose", "morton_order", "brute_force"]

@@ -3,8 +3,10 @@
 The domain box is divided into ``dims`` cells of edge ``cell >= h``; a point's
 cell key is ``(cx * dims[1] + cy) * dims[2] + cz``. Binning is a counting sort
 (O(N), serial: a histogram, a prefix sum, a scatter); the query is parallel over
-the query points and visits the 27 cells around each one, twice: once to count,
-once to fill the CSR arrays, so no list is ever resized.
+the query points and visits the 27 cells around each one once, reading the sources
+from a cell-sorted copy (the three cells of a z column are one contiguous run). Each
+chunk of queries fills a fixed-width scratch block that is then packed into the CSR
+arrays, so every candidate pair is tested once and no list is resized in place.
 
 Periodic axes wrap both the cell stencil and the pair vector (minimum image):
 along such an axis the domain length must hold at least 3 cells.
@@ -145,61 +147,114 @@ def _wrap_cell(c, dim, periodic):
 
 
 @njit(**DEVICE)
-def _scan(i, xq, xs, start, order, lo, cell, dims, period, r2max, exclude_self, out, pos):
-    """Visit the 27 cells around query i; count neighbours, and write them to
-    ``out[pos:]`` when ``pos >= 0``. Returns the count."""
+def _scan(i, xq, xs_sorted, start, order, lo, cell, dims, period, r2max, exclude_self, out, pos, cap):
+    """Visit the 27 cells around query i; count its neighbours and write the first ``cap``
+    of them to ``out[pos:]``. Returns the count (which may exceed ``cap``).
+
+    The three cells along z of one (x, y) column are adjacent in key order, so their
+    points are one contiguous run of the cell-sorted sources ``xs_sorted`` (except where
+    a periodic z axis wraps: then cell by cell)."""
     cx = _cell_coord(xq[i, 0], lo[0], cell[0], dims[0])
     cy = _cell_coord(xq[i, 1], lo[1], cell[1], dims[1])
     cz = _cell_coord(xq[i, 2], lo[2], cell[2], dims[2])
+    qx = xq[i, 0]
+    qy = xq[i, 1]
+    qz = xq[i, 2]
+    px = period[0] > 0.0
+    py = period[1] > 0.0
+    pz = period[2] > 0.0
+    wrap_z = pz and (cz == 0 or cz == dims[2] - 1)
+    nruns = 3 if wrap_z else 1
     cnt = 0
     for ox in range(-1, 2):
-        ax = _wrap_cell(cx + ox, dims[0], period[0] > 0.0)
+        ax = _wrap_cell(cx + ox, dims[0], px)
         if ax < 0:
             continue
         for oy in range(-1, 2):
-            ay = _wrap_cell(cy + oy, dims[1], period[1] > 0.0)
+            ay = _wrap_cell(cy + oy, dims[1], py)
             if ay < 0:
                 continue
-            for oz in range(-1, 2):
-                az = _wrap_cell(cz + oz, dims[2], period[2] > 0.0)
-                if az < 0:
-                    continue
-                c = (ax * dims[1] + ay) * dims[2] + az
-                for s in range(start[c], start[c + 1]):
-                    j = order[s]
-                    if exclude_self and j == i:
-                        continue
-                    r2 = 0.0
-                    for a in range(3):
-                        d = xq[i, a] - xs[j, a]
-                        if period[a] > 0.0:
-                            d -= period[a] * math.floor(d / period[a] + 0.5)
-                        r2 += d * d
-                    if r2 < r2max:
-                        if pos >= 0:
+            column = (ax * dims[1] + ay) * dims[2]
+            for run in range(nruns):
+                if wrap_z:
+                    z0 = _wrap_cell(cz - 1 + run, dims[2], True)
+                    s0 = start[column + z0]
+                    s1 = start[column + z0 + 1]
+                else:
+                    s0 = start[column + max(cz - 1, 0)]
+                    s1 = start[column + min(cz + 1, dims[2] - 1) + 1]
+                for s in range(s0, s1):
+                    dx = qx - xs_sorted[s, 0]
+                    dy = qy - xs_sorted[s, 1]
+                    dz = qz - xs_sorted[s, 2]
+                    if px:
+                        dx -= period[0] * math.floor(dx / period[0] + 0.5)
+                    if py:
+                        dy -= period[1] * math.floor(dy / period[1] + 0.5)
+                    if pz:
+                        dz -= period[2] * math.floor(dz / period[2] + 0.5)
+                    if dx * dx + dy * dy + dz * dz < r2max:
+                        j = order[s]
+                        if exclude_self and j == i:
+                            continue
+                        if cnt < cap:
                             out[pos + cnt] = j
                         cnt += 1
     return cnt
 
 
 @njit(**PARALLEL)
-def _query(xq, xs, start, order, lo, cell, dims, period, radius, exclude_self):
+def _query(xq, xs, start, order, lo, cell, dims, period, radius, exclude_self, capacity, width, chunk):
+    """One distance test per candidate pair: queries are scanned a chunk at a time into a
+    (chunk, width) scratch block, which is then packed into the CSR array; a query with more
+    than ``width`` neighbours is rescanned straight into place. ``capacity`` is a first
+    guess of the number of pairs (the array grows if it is short)."""
     n = xq.shape[0]
     r2max = radius * radius
-    dummy = np.empty(0, dtype=np.int32)
-    counts = np.empty(n + 1, dtype=np.int64)
-    counts[0] = 0
-    for i in prange(n):
-        counts[i + 1] = _scan(i, xq, xs, start, order, lo, cell, dims, period, r2max, exclude_self, dummy, -1)
-    nbr_start = np.cumsum(counts)
-    idx = np.empty(nbr_start[n], dtype=np.int32)
-    for i in prange(n):
-        _scan(i, xq, xs, start, order, lo, cell, dims, period, r2max, exclude_self, idx, nbr_start[i])
+    xs_sorted = np.empty((order.shape[0], 3))
+    for s in prange(order.shape[0]):
+        j = order[s]
+        xs_sorted[s, 0] = xs[j, 0]
+        xs_sorted[s, 1] = xs[j, 1]
+        xs_sorted[s, 2] = xs[j, 2]
+    nbr_start = np.empty(n + 1, dtype=np.int64)
+    nbr_start[0] = 0
+    idx = np.empty(max(capacity, 1), dtype=np.int32)
+    scratch = np.empty(min(chunk, max(n, 1)) * width, dtype=np.int32)
+    counts = np.empty(min(chunk, max(n, 1)), dtype=np.int64)
+    for c0 in range(0, n, chunk):
+        m = min(chunk, n - c0)
+        for t in prange(m):
+            counts[t] = _scan(c0 + t, xq, xs_sorted, start, order, lo, cell, dims, period, r2max, exclude_self,
+                              scratch, t * width, width)
+        for t in range(m):
+            nbr_start[c0 + t + 1] = nbr_start[c0 + t] + counts[t]
+        total = nbr_start[c0 + m]
+        if total > idx.shape[0]:
+            grown = np.empty(max(total + total // 4, (n * total) // (c0 + m) + 1), dtype=np.int32)
+            grown[:nbr_start[c0]] = idx[:nbr_start[c0]]
+            idx = grown
+        for t in prange(m):
+            i = c0 + t
+            k = counts[t]
+            p = nbr_start[i]
+            if k <= width:
+                for q in range(k):
+                    idx[p + q] = scratch[t * width + q]
+            else:
+                _scan(i, xq, xs_sorted, start, order, lo, cell, dims, period, r2max, exclude_self, idx, p, k)
     return nbr_start, idx
 
 
+#: scratch row width of the query (neighbours per query held before packing); the cubic
+#: spline at h = 2 dx has about 33 neighbours in a full lattice neighbourhood
+_WIDTH = 64
+#: queries scanned per parallel pass (scratch of _CHUNK x _WIDTH int32: 8 MB)
+_CHUNK = 32768
+
+
 def query(xq: np.ndarray, xs: np.ndarray, cells: CellIndex, grid: Grid, radius: float,
-          exclude_self: bool = False) -> NeighborList:
+          exclude_self: bool = False, capacity: int = 0) -> NeighborList:
     """Neighbours within ``radius`` [m] (strictly closer) of each query point.
 
     Parameters
@@ -210,6 +265,9 @@ def query(xq: np.ndarray, xs: np.ndarray, cells: CellIndex, grid: Grid, radius: 
         Source points [m], binned in ``cells`` on ``grid``.
     exclude_self : bool
         Skip j == i (only meaningful when ``xq is xs``).
+    capacity : int
+        Expected number of pairs (e.g. the last step's count plus a margin); 0 guesses
+        from the number of queries. A short guess costs a copy, not a wrong result.
 
     Returns
     -------
@@ -218,6 +276,68 @@ def query(xq: np.ndarray, xs: np.ndarray, cells: CellIndex, grid: Grid, radius: 
     """
     if radius > float(np.min(grid.cell)) * (1 + 1e-12):
         raise ValueError(f"search radius {radius} exceeds the grid cell {np.min(grid.cell)}")
-    start, idx = _query(xq, xs, cells.start, cells.order, grid.lo, grid.cell, grid.dims,
-                        grid.period, float(radius), exclude_self)
+    if capacity <= 0:
+        capacity = 40 * xq.shape[0]
+    start, buf = _query(xq, xs, cells.start, cells.order, grid.lo, grid.cell, grid.dims,
+                        grid.period, float(radius), exclude_self, int(capacity), _WIDTH, _CHUNK)
+    total = int(start[-1])
+    idx = buf[:total]
+    if buf.shape[0] > 1.25 * total + 1024:
+        idx = idx.copy()  # a generous guess: do not keep its unused tail
     return NeighborList(start, idx)
+
+
+@njit(**SERIAL)
+def _active_transpose(start, idx, n_sources):
+    n = start.shape[0] - 1
+    count = np.zeros(n_sources, dtype=np.int64)
+    for s in range(idx.shape[0]):
+        count[idx[s]] += 1
+    local = np.full(n_sources, -1, dtype=np.int64)
+    n_act = 0
+    for b in range(n_sources):
+        if count[b] > 0:
+            local[b] = n_act
+            n_act += 1
+    active = np.empty(n_act, dtype=np.int64)
+    t_start = np.zeros(n_act + 1, dtype=np.int64)
+    for b in range(n_sources):
+        k = local[b]
+        if k >= 0:
+            active[k] = b
+            t_start[k + 1] = t_start[k] + count[b]
+    fill = t_start[:-1].copy()
+    t_idx = np.empty(idx.shape[0], dtype=np.int32)
+    local_idx = np.empty(idx.shape[0], dtype=np.int32)
+    for i in range(n):
+        for s in range(start[i], start[i + 1]):
+            k = local[idx[s]]
+            local_idx[s] = k
+            t_idx[fill[k]] = i
+            fill[k] += 1
+    return active, local_idx, t_start, t_idx
+
+
+def active_transpose(lists: NeighborList, n_sources: int):
+    """Restrict neighbour lists to the sources that occur in them, and transpose.
+
+    Parameters
+    ----------
+    lists : NeighborList
+        Neighbours (among ``n_sources`` source points) of each query point.
+
+    Returns
+    -------
+    active : (K,) int64
+        The sources that are some query's neighbour, ascending.
+    local : NeighborList
+        ``lists`` with every source index replaced by its position in ``active``.
+    transposed : NeighborList
+        For each active source, the queries that list it, ascending: the source-to-query
+        lists, equal as sets to a search from the active sources.
+
+    One O(pairs) pass; used so that static wall particles away from the fluid cost nothing
+    per step (the wall-to-fluid lists come from the fluid-to-wall ones).
+    """
+    active, local_idx, t_start, t_idx = _active_transpose(lists.start, lists.idx, int(n_sources))
+    return active, NeighborList(lists.start, local_idx), NeighborList(t_start, t_idx)

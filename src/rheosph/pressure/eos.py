@@ -35,24 +35,26 @@ class EquationOfState:
         self.rho_wall_static = np.ascontiguousarray(rho_wall_static, dtype=np.float64)
         self.stiffness = float(stiffness)
         self.wall_coverage = float(wall_coverage)
-        self._pb = np.zeros(self.rho_wall_static.shape[0])
-        self._rho_b = np.zeros(self.rho_wall_static.shape[0])
 
     def prepare(self, d, rho, alpha, rho0):
-        wall_density(d.x, d.xb, d.bf_start, d.bf_idx, d.m, d.h, d.W, d.period, self.rho_wall_static, self._rho_b)
+        self._active = d.boundary_index()
+        self._static_b = self.rho_wall_static[self._active]
+        self._rho_b = np.zeros(d.xb.shape[0])
+        wall_density(d.x, d.xb, d.bf_start, d.bf_idx, d.m, d.h, d.W, d.period, self._static_b, self._rho_b)
 
     def solve(self, d, rho, v, p, dt, rho0) -> ProjectionResult:
         """Apply the pressure acceleration of the equation of state to ``v``; write ``p`` [Pa]."""
         k = self.stiffness
         np.maximum(k * (rho - rho0), 0.0, out=p)
-        covered = (self._rho_b - self.rho_wall_static) >= self.wall_coverage * rho0
-        self._pb[:] = np.where(covered, np.maximum(k * (self._rho_b - rho0), 0.0), 0.0)
+        covered = (self._rho_b - self._static_b) >= self.wall_coverage * rho0
+        self._pb = np.where(covered, np.maximum(k * (self._rho_b - rho0), 0.0), 0.0)
         acc = np.zeros((d.n, 3))
         pressure_accel_walls(d.x, p / (rho * rho), self._pb / np.maximum(self._rho_b, 1e-12) ** 2, d.xb,
-                             d.ff_start, d.ff_idx, d.fb_start, d.fb_idx, d.m, d.psi_b, d.h, d.dW, d.period, acc)
+                             *d.fluid_factor_lists, d.m, d.psi_b, d.period, acc)
         v += dt * acc
         err = np.maximum(rho - rho0, 0.0) / rho0
         return ProjectionResult(0, float(err.mean()) if d.n else 0.0, float(err.max()) if d.n else 0.0, True)
 
     def wall_pressure(self, out):
-        out[:] = self._pb
+        out[:] = 0.0
+        out[self._active] = self._pb

@@ -62,11 +62,13 @@ class ProjectionResult:
 
 
 @njit(**PARALLEL)
-def _stiffness_increment(rho, drho, inv_diag, dt, rho0, err, dpi):
+def _stiffness_increment(rho, drho, inv_diag, dt, rho0, nf, err, dpi):
     """err_a = max(rho*_a - rho0, 0) / rho0 with rho*_a = rho_a + dt drho_a, and the
     increment of pi = k / rho = p / rho^2: dpi_a = max(rho*_a - rho0, 0) / (dt^2 diag_a)
-    (that is k_a = (rho*_a - rho0) alpha_a / dt^2 with alpha_a = rho_a / diag_a, Eq. 21)."""
+    (that is k_a = (rho*_a - rho0) alpha_a / dt^2 with alpha_a = rho_a / diag_a, Eq. 21).
+    Returns the sum of err over the first ``nf`` rows (the fluid)."""
     inv_dt2 = 1.0 / (dt * dt)
+    total = 0.0
     for a in prange(rho.shape[0]):
         e = rho[a] + dt * drho[a] - rho0
         if e > 0.0:
@@ -75,6 +77,20 @@ def _stiffness_increment(rho, drho, inv_diag, dt, rho0, err, dpi):
         else:
             err[a] = 0.0
             dpi[a] = 0.0
+        if a < nf:
+            total += err[a]
+    return total
+
+
+@njit(**PARALLEL)
+def _accumulate(pi, dpi, v, dt, acc):
+    """pi += dpi and v += dt acc, in one pass."""
+    for a in prange(pi.shape[0]):
+        pi[a] += dpi[a]
+    for k in prange(v.shape[0]):
+        v[k, 0] += dt * acc[k, 0]
+        v[k, 1] += dt * acc[k, 1]
+        v[k, 2] += dt * acc[k, 2]
 
 
 class PressureProjection:
@@ -111,82 +127,89 @@ class PressureProjection:
         self.wall_coverage = float(wall_coverage)
         self.pi_wall = np.zeros(self.rho_wall_static.shape[0])
         self._n = -1
+        self._cap = 0
 
     def prepare(self, d, rho, alpha, rho0):
         """Per-step set-up: wall densities and the diagonal (alpha) of every row.
-        Called once per step, before ``solve_divergence`` and ``solve``."""
+        Called once per step, before ``solve_divergence`` and ``solve``. The wall rows are
+        those of the step's active wall particles (``d.active``)."""
         nf, nb = d.n, d.xb.shape[0]
-        if nf != self._n:
-            for name, shape in (("_pi", nf + nb), ("_dpi", nf + nb), ("_drho", nf + nb), ("_err", nf + nb),
-                                ("_rho", nf + nb), ("_ref", nf + nb), ("_inv_diag", nf + nb),
-                                ("_pi_div", nf + nb)):
-                setattr(self, name, np.zeros(shape))
+        ntot = nf + nb
+        if ntot > self._cap or nf != self._n:
+            self._cap = max(ntot + ntot // 4, self._cap)
+            for name in ("_pi", "_dpi", "_drho", "_err", "_rho", "_ref", "_inv_diag", "_pi_div", "_diag_b"):
+                setattr(self, name, np.zeros(self._cap))
             self._acc = np.zeros((nf, 3))
             self._n = nf
-        self._rho[:nf] = rho
-        self._pi_div[:] = 0.0
-        wall_density(d.x, d.xb, d.bf_start, d.bf_idx, d.m, d.h, d.W, d.period, self.rho_wall_static,
-                     self._rho[nf:])
+        self._m = ntot
+        self._active = d.boundary_index()
+        rho_all, inv_diag, diag_b = self._rho[:ntot], self._inv_diag[:ntot], self._diag_b[:nb]
+        rho_all[:nf] = rho
+        self._pi_div[:ntot] = 0.0
+        static_b = self.rho_wall_static[self._active]
+        wall_density(d.x, d.xb, d.bf_start, d.bf_idx, d.m, d.h, d.W, d.period, static_b, rho_all[nf:])
         # fluid rows: 1 / diag = alpha / rho
-        np.divide(alpha, rho, out=self._inv_diag[:nf])
-        diag_b = np.zeros(nb)
+        np.divide(alpha, rho, out=inv_diag[:nf])
         wall_diagonal(d.x, d.xb, d.bf_start, d.bf_idx, d.m, d.h, d.dW, d.period, diag_b)
-        covered = (self._rho[nf:] - self.rho_wall_static) >= self.wall_coverage * rho0
+        covered = (rho_all[nf:] - static_b) >= self.wall_coverage * rho0
         ok = covered & (diag_b > 0.0)
-        self._inv_diag[nf:] = np.where(ok, 1.0 / np.where(ok, diag_b, 1.0), 0.0)
+        inv_diag[nf:] = np.where(ok, 1.0 / np.where(ok, diag_b, 1.0), 0.0)
 
     def wall_pressure(self, out):
-        """Write the wall particles' pressure p_b = pi_b rho_b^2 [Pa] of the last solve into ``out``."""
-        nf = self._n
-        np.multiply(self.pi_wall + self._pi_div[nf:], self._rho[nf:] ** 2, out=out)
+        """Write the wall particles' pressure p_b = pi_b rho_b^2 [Pa] of the last solve into ``out``
+        (0 for wall particles that took no part)."""
+        nf, ntot = self._n, self._m
+        out[:] = 0.0
+        out[self._active] = (self.pi_wall[self._active] + self._pi_div[nf:ntot]) * self._rho[nf:ntot] ** 2
 
     def _accel(self, d, pi):
         nf = d.n
-        pressure_accel_walls(d.x, pi[:nf], pi[nf:], d.xb, d.ff_start, d.ff_idx, d.fb_start, d.fb_idx, d.m,
-                             d.psi_b, d.h, d.dW, d.period, self._acc)
+        pressure_accel_walls(d.x, pi[:nf], pi[nf:], d.xb, *d.fluid_factor_lists, d.m, d.psi_b, d.period,
+                             self._acc)
         return self._acc
 
     def _iterate(self, d, v, ref, dt, rho0, pi, eta):
         nf = d.n
-        drho, err, dpi = self._drho, self._err, self._dpi
-        args = (d.xb, d.ff_start, d.ff_idx, d.fb_start, d.fb_idx, d.bf_start, d.bf_idx, d.m, d.psi_b, d.h,
-                d.dW, d.period)
+        ntot = self._m
+        drho, err, dpi, inv_diag = self._drho[:ntot], self._err[:ntot], self._dpi[:ntot], self._inv_diag[:ntot]
+        args = (d.xb, *d.pressure_lists, d.m, d.psi_b, d.period)
         it = 0
         while True:
             divergence_all(d.x, v, *args, drho[:nf], drho[nf:])
-            _stiffness_increment(ref, drho, self._inv_diag, dt, rho0, err, dpi)
-            avg = float(np.sum(err[:nf])) / max(nf, 1)
+            avg = _stiffness_increment(ref, drho, inv_diag, dt, rho0, nf, err, dpi) / max(nf, 1)
             converged = avg <= eta
             if (converged and it >= self.min_iterations) or it >= self.max_iterations:
                 break
-            pi += dpi
-            v += dt * self._accel(d, dpi)
+            _accumulate(pi, dpi, v, dt, self._accel(d, dpi))
             it += 1
         return ProjectionResult(it, avg, float(err[:nf].max()) if nf else 0.0, converged)
 
     def solve_divergence(self, d, v, dt, rho0) -> ProjectionResult:
         """Remove the compressive velocity divergence of ``v`` (N,3) [m/s] in place (DFSPH's
         divergence-free solve: the same iteration without the static density error)."""
-        self._ref.fill(rho0)
-        pi = self._pi_div
+        ntot = self._m
+        ref = self._ref[:ntot]
+        ref.fill(rho0)
+        pi = self._pi_div[:ntot]
         pi[:] = 0.0
-        return self._iterate(d, v, self._ref, dt, rho0, pi, self.eta)
+        return self._iterate(d, v, ref, dt, rho0, pi, self.eta)
 
     def solve(self, d, rho, v, p, dt, rho0) -> ProjectionResult:
         """Correct the velocities ``v`` (N,3) [m/s] in place so the predicted density stays
         within ``eta`` of ``rho0`` [kg/m^3]; write the fluid pressure ``p`` (N,) [Pa] in place:
         rho^2 times the stiffness of this solve plus that of this step's divergence solve
         (p is also the warm start when that is on)."""
-        nf = d.n
-        pi = self._pi
+        nf, ntot = d.n, self._m
+        pi = self._pi[:ntot]
         pi[:] = 0.0
         if self.warm_start:
             pi[:nf] = self.warm_start_factor * p / (rho * rho)
-            pi[nf:] = self.warm_start_factor * self.pi_wall
-            pi[self._inv_diag == 0.0] = 0.0
+            pi[nf:] = self.warm_start_factor * self.pi_wall[self._active]
+            pi[self._inv_diag[:ntot] == 0.0] = 0.0
             v += dt * self._accel(d, pi)
-        res = self._iterate(d, v, self._rho, dt, rho0, pi, self.eta)
-        self.pi_wall[:] = pi[nf:]
+        res = self._iterate(d, v, self._rho[:ntot], dt, rho0, pi, self.eta)
+        self.pi_wall[:] = 0.0
+        self.pi_wall[self._active] = pi[nf:]
         # The pressure is the multiplier of the whole step's velocity correction: the
         # divergence solve's share belongs to it too (without it, p in a tank at rest came
         # out 5-10 % below rho g (H - z), the divergence solve carrying the rest).

@@ -15,7 +15,9 @@ periodic axes), ``v_ij = v_i - v_j``, ``gradW_ij = grad_i W(x_ij) = dW(r) x_ij /
 from .context import Discretisation
 from .operators import (
     density_alpha,
+    grad_factors,
     laplacian_viscous_accel,
+    pair_offset,
     pair_vector,
     strain_rate,
     viscous_accel,
@@ -25,8 +27,10 @@ from .wall_pressure import divergence_all, pressure_accel_walls, wall_density, w
 __all__ = [
     "Discretisation",
     "density_alpha",
+    "grad_factors",
     "divergence_all",
     "laplacian_viscous_accel",
+    "pair_offset",
     "pair_vector",
     "pressure_accel_walls",
     "strain_rate",

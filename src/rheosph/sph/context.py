@@ -14,7 +14,8 @@ class Discretisation:
     x : (N,3) float64
         Fluid positions [m] at the start of the step.
     xb : (Nb,3) float64
-        Boundary particle positions [m].
+        Positions [m] of the boundary particles taking part in the step (those within
+        reach of the fluid: ``active``).
     ff_start, ff_idx : CSR fluid-fluid neighbour lists (self included).
     fb_start, fb_idx : CSR fluid-boundary neighbour lists.
     m : float
@@ -30,7 +31,13 @@ class Discretisation:
     period : (3,) float64
         Periodic lengths [m], 0 on non-periodic axes.
     bf_start, bf_idx : CSR boundary-fluid lists (fluid neighbours of each boundary
-        particle); empty arrays unless the pressure solver asked for them.
+        particle).
+    ff_f, fb_f, bf_f : float32 arrays, one per slot of the three lists
+        Kernel-gradient factors dW(r)/r [1/m^5] of the pairs (``grad_factors``):
+        gradW_ij = factor * x_ij.
+    active : (Nb,) int64
+        Index of each of these boundary particles in the full ``BoundaryState``
+        (None: all of them, in order).
     """
 
     x: np.ndarray
@@ -48,10 +55,39 @@ class Discretisation:
     period: np.ndarray
     bf_start: np.ndarray = None
     bf_idx: np.ndarray = None
+    ff_f: np.ndarray = None
+    fb_f: np.ndarray = None
+    bf_f: np.ndarray = None
+    active: np.ndarray = None
 
     @property
     def n(self) -> int:
         return self.x.shape[0]
+
+    def boundary_index(self):
+        """Index array of the step's boundary particles in the full boundary set."""
+        return self.active if self.active is not None else np.arange(self.xb.shape[0])
+
+    @classmethod
+    def build(cls, x, xb, ff, fb, bf, m, psi_b, vol_b, h, kernel, period, active=None):
+        """Bundle the lists (``NeighborList`` ff, fb, bf) and compute the pair factors."""
+        from .operators import grad_factors
+
+        ff_f, fb_f, bf_f = grad_factors(x, xb, ff.start, ff.idx, fb.start, fb.idx, bf.start, bf.idx, h, kernel,
+                                        period)
+        return cls(x, xb, ff.start, ff.idx, fb.start, fb.idx, m, psi_b, vol_b, h, kernel, kernel, period,
+                   bf.start, bf.idx, ff_f, fb_f, bf_f, active)
+
+    @property
+    def pressure_lists(self):
+        """Lists with their pair factors, in the order of ``divergence_all``."""
+        return (self.ff_start, self.ff_idx, self.ff_f, self.fb_start, self.fb_idx, self.fb_f, self.bf_start,
+                self.bf_idx, self.bf_f)
+
+    @property
+    def fluid_factor_lists(self):
+        """Fluid-fluid and fluid-boundary lists with their pair factors."""
+        return (self.ff_start, self.ff_idx, self.ff_f, self.fb_start, self.fb_idx, self.fb_f)
 
     @property
     def fluid_lists(self):

@@ -31,6 +31,46 @@ def pair_vector(x, i, y, j, period):
 
 
 @njit(**DEVICE)
+def pair_offset(xi0, xi1, xi2, y, j, period):
+    """(dx, dy, dz) of x_i - y_j for x_i given by its coordinates, minimum image on periodic axes."""
+    dx = xi0 - y[j, 0]
+    dy = xi1 - y[j, 1]
+    dz = xi2 - y[j, 2]
+    if period[0] > 0.0:
+        dx -= period[0] * math.floor(dx / period[0] + 0.5)
+    if period[1] > 0.0:
+        dy -= period[1] * math.floor(dy / period[1] + 0.5)
+    if period[2] > 0.0:
+        dz -= period[2] * math.floor(dz / period[2] + 0.5)
+    return dx, dy, dz
+
+
+@njit(**PARALLEL)
+def _pair_factors(xq, start, idx, xs, h, dW, period, out):
+    for i in prange(xq.shape[0]):
+        for s in range(start[i], start[i + 1]):
+            dx, dy, dz, r = pair_vector(xq, i, xs, idx[s], period)
+            out[s] = _grad_factor(r, h, dW)
+
+
+def grad_factors(x, xb, ff_start, ff_idx, fb_start, fb_idx, bf_start, bf_idx, h, dW, period):
+    """Kernel-gradient factors dW(r_ij)/r_ij [1/m^5] of every pair of the three lists, float32.
+
+    gradW_ij = factor_s * x_ij for the pair in slot s. Computed once per step, they let the
+    iterative solvers (pressure, viscosity CG) evaluate no kernel and take no square root;
+    float32 halves their memory traffic (4 bytes a pair). The pair (i, j) and its mirror
+    (j, i) get bit-identical factors (r is the same), so operators built on them keep their
+    exact transposes.
+    """
+    out = []
+    for xq, start, idx, xs in ((x, ff_start, ff_idx, x), (x, fb_start, fb_idx, xb), (xb, bf_start, bf_idx, x)):
+        f = np.empty(idx.shape[0], dtype=np.float32)
+        _pair_factors(xq, start, idx, xs, float(h), dW, period, f)
+        out.append(f)
+    return tuple(out)
+
+
+@njit(**DEVICE)
 def _grad_factor(r, h, dW):
     """dW(r)/r, so that gradW_ij = factor * x_ij; 0 at r = 0 (self pair)."""
     if r < 1e-12 * h:
@@ -83,7 +123,7 @@ def density_alpha(x, xb, ff_start, ff_idx, fb_start, fb_idx, m, psi_b, h, W, dW,
 
 
 @njit(**PARALLEL)
-def strain_rate(x, v, rho, xb, ff_start, ff_idx, fb_start, fb_idx, m, vol_b, wall, h, dW, period, out):
+def strain_rate(x, v, rho, xb, ff_start, ff_idx, ff_f, fb_start, fb_idx, fb_f, m, vol_b, wall, period, out):
     """Strain-rate tensor gamma = grad v + grad v^T as a 6-vector (xx, yy, zz, xy, xz, yz) [1/s].
 
     .. math::
@@ -92,7 +132,7 @@ def strain_rate(x, v, rho, xb, ff_start, ff_idx, fb_start, fb_idx, m, vol_b, wal
                       + w \\sum_b V_b (v_b - v_i) \\otimes \\nabla W_{ib}
 
     with static walls (v_b = 0) and wall factor w (1 = no-slip, 0 = no wall
-    friction). Paper deviation: Eq. 9 writes v_ji = v_i - v_j; with
+    friction); ``ff_f``, ``fb_f`` are the pair factors dW/r (``grad_factors``). Paper deviation: Eq. 9 writes v_ji = v_i - v_j; with
     gradW_ij = grad_i W(x_i - x_j) the consistent sign is v_j - v_i (exact for
     linear fields on a full neighbourhood).
     """
@@ -109,8 +149,8 @@ def strain_rate(x, v, rho, xb, ff_start, ff_idx, fb_start, fb_idx, m, vol_b, wal
         gzz = 0.0
         for s in range(ff_start[i], ff_start[i + 1]):
             j = ff_idx[s]
-            dx, dy, dz, r = pair_vector(x, i, x, j, period)
-            f = m / rho[j] * _grad_factor(r, h, dW)
+            dx, dy, dz = pair_offset(x[i, 0], x[i, 1], x[i, 2], x, j, period)
+            f = m / rho[j] * ff_f[s]
             ux = f * (v[j, 0] - v[i, 0])
             uy = f * (v[j, 1] - v[i, 1])
             uz = f * (v[j, 2] - v[i, 2])
@@ -126,8 +166,8 @@ def strain_rate(x, v, rho, xb, ff_start, ff_idx, fb_start, fb_idx, m, vol_b, wal
         if wall != 0.0:
             for s in range(fb_start[i], fb_start[i + 1]):
                 b = fb_idx[s]
-                dx, dy, dz, r = pair_vector(x, i, xb, b, period)
-                f = -wall * vol_b[b] * _grad_factor(r, h, dW)
+                dx, dy, dz = pair_offset(x[i, 0], x[i, 1], x[i, 2], xb, b, period)
+                f = -wall * vol_b[b] * fb_f[s]
                 ux = f * v[i, 0]
                 uy = f * v[i, 1]
                 uz = f * v[i, 2]
@@ -149,7 +189,7 @@ def strain_rate(x, v, rho, xb, ff_start, ff_idx, fb_start, fb_idx, m, vol_b, wal
 
 
 @njit(**PARALLEL)
-def viscous_accel(x, rho, sigma, xb, ff_start, ff_idx, fb_start, fb_idx, m, vol_b, wall, h, dW, period, out):
+def viscous_accel(x, rho, sigma, xb, ff_start, ff_idx, ff_f, fb_start, fb_idx, fb_f, m, vol_b, wall, period, out):
     """Viscous acceleration (1/rho) div(sigma) [m/s^2] for a stress 6-vector sigma [Pa].
 
     .. math::
@@ -162,7 +202,8 @@ def viscous_accel(x, rho, sigma, xb, ff_start, ff_idx, fb_start, fb_idx, m, vol_
     v -> m v - dt m a(v) is symmetric positive definite for any mu >= 0 per
     particle. Paper deviation: Eq. 10 uses m_j (sigma_i/rho_i^2 + sigma_j/rho_j^2);
     the two agree when rho_i = rho_j, but only this form keeps the implicit
-    system symmetric.
+    system symmetric. It takes the pair factors of ``strain_rate`` (the adjoint is exact
+    only with the same factors).
     """
     n = x.shape[0]
     for i in prange(n):
@@ -177,8 +218,8 @@ def viscous_accel(x, rho, sigma, xb, ff_start, ff_idx, fb_start, fb_idx, m, vol_
         s5 = sigma[i, 5]
         for s in range(ff_start[i], ff_start[i + 1]):
             j = ff_idx[s]
-            dx, dy, dz, r = pair_vector(x, i, x, j, period)
-            f = m / rho[j] * _grad_factor(r, h, dW)
+            dx, dy, dz = pair_offset(x[i, 0], x[i, 1], x[i, 2], x, j, period)
+            f = m / rho[j] * ff_f[s]
             t0 = s0 + sigma[j, 0]
             t1 = s1 + sigma[j, 1]
             t2 = s2 + sigma[j, 2]
@@ -191,8 +232,8 @@ def viscous_accel(x, rho, sigma, xb, ff_start, ff_idx, fb_start, fb_idx, m, vol_
         if wall != 0.0:
             for s in range(fb_start[i], fb_start[i + 1]):
                 b = fb_idx[s]
-                dx, dy, dz, r = pair_vector(x, i, xb, b, period)
-                f = wall * vol_b[b] * _grad_factor(r, h, dW)
+                dx, dy, dz = pair_offset(x[i, 0], x[i, 1], x[i, 2], xb, b, period)
+                f = wall * vol_b[b] * fb_f[s]
                 ax += f * (s0 * dx + s3 * dy + s4 * dz)
                 ay += f * (s3 * dx + s1 * dy + s5 * dz)
                 az += f * (s4 * dx + s5 * dy + s2 * dz)
@@ -203,8 +244,8 @@ def viscous_accel(x, rho, sigma, xb, ff_start, ff_idx, fb_start, fb_idx, m, vol_
 
 
 @njit(**PARALLEL)
-def laplacian_viscous_accel(x, v, rho, mu, xb, ff_start, ff_idx, fb_start, fb_idx, m, psi_b, wall, h, dW,
-                            period, out):
+def laplacian_viscous_accel(x, v, rho, mu, xb, ff_start, ff_idx, ff_f, fb_start, fb_idx, fb_f, m, psi_b, wall,
+                            h, period, out):
     """Viscous acceleration of Morris, Fox & Zhu 1997 [m/s^2] for dynamic viscosity mu [Pa s]:
 
     .. math::
@@ -223,7 +264,8 @@ def laplacian_viscous_accel(x, v, rho, mu, xb, ff_start, ff_idx, fb_start, fb_id
     normal part is left to the pressure. With v_b = 0 the no-slip point sat at the first wall layer
     and a Poiseuille channel of 10 layers ran 22 % too fast; mirroring all of v_i fixed that
     but raised the floor pressure of a tank at rest by 7 % (both measured). Pairwise antisymmetric: fluid-fluid terms
-    conserve linear momentum.
+    conserve linear momentum. ``ff_f``, ``fb_f``: pair factors dW/r (``grad_factors``), so that
+    x_ij . gradW_ij = factor r_ij^2.
     """
     n = x.shape[0]
     eps2 = 0.01 * h * h
@@ -233,8 +275,9 @@ def laplacian_viscous_accel(x, v, rho, mu, xb, ff_start, ff_idx, fb_start, fb_id
         az = 0.0
         for s in range(ff_start[i], ff_start[i + 1]):
             j = ff_idx[s]
-            dx, dy, dz, r = pair_vector(x, i, x, j, period)
-            f = m * (mu[i] + mu[j]) / (rho[i] * rho[j]) * kernel_derivative(dW, r, h) * r / (r * r + eps2)
+            dx, dy, dz = pair_offset(x[i, 0], x[i, 1], x[i, 2], x, j, period)
+            r2 = dx * dx + dy * dy + dz * dz
+            f = m * (mu[i] + mu[j]) / (rho[i] * rho[j]) * ff_f[s] * r2 / (r2 + eps2)
             ax += f * (v[i, 0] - v[j, 0])
             ay += f * (v[i, 1] - v[j, 1])
             az += f * (v[i, 2] - v[j, 2])
@@ -245,8 +288,8 @@ def laplacian_viscous_accel(x, v, rho, mu, xb, ff_start, ff_idx, fb_start, fb_id
             nz = 0.0
             for s in range(fb_start[i], fb_start[i + 1]):
                 b = fb_idx[s]
-                dx, dy, dz, r = pair_vector(x, i, xb, b, period)
-                f = psi_b[b] * _grad_factor(r, h, dW)
+                dx, dy, dz = pair_offset(x[i, 0], x[i, 1], x[i, 2], xb, b, period)
+                f = psi_b[b] * fb_f[s]
                 nx += f * dx
                 ny += f * dy
                 nz += f * dz
@@ -263,8 +306,9 @@ def laplacian_viscous_accel(x, v, rho, mu, xb, ff_start, ff_idx, fb_start, fb_id
             tz = 2.0 * v[i, 2] - vn * nz
             for s in range(fb_start[i], fb_start[i + 1]):
                 b = fb_idx[s]
-                dx, dy, dz, r = pair_vector(x, i, xb, b, period)
-                f = wall * 2.0 * psi_b[b] * mu[i] / (rho[i] * rho[i]) * kernel_derivative(dW, r, h) * r / (r * r + eps2)
+                dx, dy, dz = pair_offset(x[i, 0], x[i, 1], x[i, 2], xb, b, period)
+                r2 = dx * dx + dy * dy + dz * dz
+                f = wall * 2.0 * psi_b[b] * mu[i] / (rho[i] * rho[i]) * fb_f[s] * r2 / (r2 + eps2)
                 ax += f * tx
                 ay += f * ty
                 az += f * tz

@@ -26,57 +26,71 @@ from numba import njit, prange
 
 from .._numba import PARALLEL
 from ..kernels import kernel_value
-from .operators import _grad_factor, pair_vector
+from .operators import _grad_factor, pair_offset, pair_vector
 
 
 @njit(**PARALLEL)
-def divergence_all(x, v, xb, ff_start, ff_idx, fb_start, fb_idx, bf_start, bf_idx, m, psi_b, h, dW, period,
-                   out_f, out_b):
-    """(D v) for fluid rows (``out_f``, (N,)) and wall rows (``out_b``, (Nb,)) [kg/(m^3 s)]."""
+def divergence_all(x, v, xb, ff_start, ff_idx, ff_f, fb_start, fb_idx, fb_f, bf_start, bf_idx, bf_f, m, psi_b,
+                   period, out_f, out_b):
+    """(D v) for fluid rows (``out_f``, (N,)) and wall rows (``out_b``, (Nb,)) [kg/(m^3 s)].
+
+    ``ff_f``, ``fb_f``, ``bf_f`` are the step's kernel-gradient factors dW(r)/r of each pair
+    (``grad_factors``), so the iteration evaluates no kernel."""
     n = x.shape[0]
     for i in prange(n):
         acc = 0.0
+        xi0 = x[i, 0]
+        xi1 = x[i, 1]
+        xi2 = x[i, 2]
+        vi0 = v[i, 0]
+        vi1 = v[i, 1]
+        vi2 = v[i, 2]
         for s in range(ff_start[i], ff_start[i + 1]):
             j = ff_idx[s]
-            dx, dy, dz, r = pair_vector(x, i, x, j, period)
-            f = m * _grad_factor(r, h, dW)
-            acc += f * ((v[i, 0] - v[j, 0]) * dx + (v[i, 1] - v[j, 1]) * dy + (v[i, 2] - v[j, 2]) * dz)
+            dx, dy, dz = pair_offset(xi0, xi1, xi2, x, j, period)
+            acc += ff_f[s] * ((vi0 - v[j, 0]) * dx + (vi1 - v[j, 1]) * dy + (vi2 - v[j, 2]) * dz)
+        acc *= m
         for s in range(fb_start[i], fb_start[i + 1]):
             b = fb_idx[s]
-            dx, dy, dz, r = pair_vector(x, i, xb, b, period)
-            f = psi_b[b] * _grad_factor(r, h, dW)
-            acc += f * (v[i, 0] * dx + v[i, 1] * dy + v[i, 2] * dz)
+            dx, dy, dz = pair_offset(xi0, xi1, xi2, xb, b, period)
+            acc += psi_b[b] * fb_f[s] * (vi0 * dx + vi1 * dy + vi2 * dz)
         out_f[i] = acc
     for b in prange(xb.shape[0]):
         acc = 0.0
+        xb0 = xb[b, 0]
+        xb1 = xb[b, 1]
+        xb2 = xb[b, 2]
         for s in range(bf_start[b], bf_start[b + 1]):
             j = bf_idx[s]
-            dx, dy, dz, r = pair_vector(xb, b, x, j, period)
-            f = m * _grad_factor(r, h, dW)
-            acc -= f * (v[j, 0] * dx + v[j, 1] * dy + v[j, 2] * dz)
-        out_b[b] = acc
+            dx, dy, dz = pair_offset(xb0, xb1, xb2, x, j, period)
+            acc -= bf_f[s] * (v[j, 0] * dx + v[j, 1] * dy + v[j, 2] * dz)
+        out_b[b] = m * acc
 
 
 @njit(**PARALLEL)
-def pressure_accel_walls(x, pi_f, pi_b, xb, ff_start, ff_idx, fb_start, fb_idx, m, psi_b, h, dW, period, out):
-    """a = -D^T pi [m/s^2] (see the module docstring)."""
+def pressure_accel_walls(x, pi_f, pi_b, xb, ff_start, ff_idx, ff_f, fb_start, fb_idx, fb_f, m, psi_b, period,
+                         out):
+    """a = -D^T pi [m/s^2] (see the module docstring), with the pair factors of ``divergence_all``."""
     n = x.shape[0]
     for k in prange(n):
         pk = pi_f[k]
+        xk0 = x[k, 0]
+        xk1 = x[k, 1]
+        xk2 = x[k, 2]
         ax = 0.0
         ay = 0.0
         az = 0.0
         for s in range(ff_start[k], ff_start[k + 1]):
             j = ff_idx[s]
-            dx, dy, dz, r = pair_vector(x, k, x, j, period)
-            f = -m * (pk + pi_f[j]) * _grad_factor(r, h, dW)
+            dx, dy, dz = pair_offset(xk0, xk1, xk2, x, j, period)
+            f = -m * (pk + pi_f[j]) * ff_f[s]
             ax += f * dx
             ay += f * dy
             az += f * dz
         for s in range(fb_start[k], fb_start[k + 1]):
             b = fb_idx[s]
-            dx, dy, dz, r = pair_vector(x, k, xb, b, period)
-            f = -(psi_b[b] * pk + m * pi_b[b]) * _grad_factor(r, h, dW)
+            dx, dy, dz = pair_offset(xk0, xk1, xk2, xb, b, period)
+            f = -(psi_b[b] * pk + m * pi_b[b]) * fb_f[s]
             ax += f * dx
             ay += f * dy
             az += f * dz

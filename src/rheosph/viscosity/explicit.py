@@ -66,17 +66,17 @@ class ExplicitViscosity:
         Returns ``(iterations, residual)`` = (0, 0.0): nothing is solved.
         """
         self._scratch(d.n)
-        strain_rate(d.x, v, rho, d.xb, *d.fluid_lists, d.m, d.vol_b, self.wall, d.h, d.dW, d.period, self._gamma)
+        strain_rate(d.x, v, rho, d.xb, *d.fluid_factor_lists, d.m, d.vol_b, self.wall, d.period, self._gamma)
         stress_from_strain(self._gamma, mu, self._sigma, gamma_dot)
         if self.model is not None:
             mu[:] = self.dynamic_factor * self.model.viscosity(gamma_dot)
             stress_from_strain(self._gamma, mu, self._sigma, gamma_dot)
         if np.any(mu):
             if self.form == "laplacian":
-                laplacian_viscous_accel(d.x, v, rho, mu, d.xb, *d.fluid_lists, d.m, d.psi_b, self.wall, d.h, d.dW,
+                laplacian_viscous_accel(d.x, v, rho, mu, d.xb, *d.fluid_factor_lists, d.m, d.psi_b, self.wall, d.h,
                                         d.period, self._acc)
             else:
-                viscous_accel(d.x, rho, self._sigma, d.xb, *d.fluid_lists, d.m, d.vol_b, self.wall, d.h, d.dW,
+                viscous_accel(d.x, rho, self._sigma, d.xb, *d.fluid_factor_lists, d.m, d.vol_b, self.wall,
                               d.period, self._acc)
             v += dt * self._acc
         return 0, 0.0

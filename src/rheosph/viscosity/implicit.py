@@ -39,13 +39,12 @@ import numpy as np
 from numba import njit, prange
 
 from .._numba import PARALLEL
-from ..kernels import kernel_derivative
-from ..sph import laplacian_viscous_accel, pair_vector, strain_rate
+from ..sph import laplacian_viscous_accel, pair_offset, strain_rate
 from .explicit import stress_from_strain
 
 
 @njit(**PARALLEL)
-def _jacobi_diagonal(x, rho, mu, xb, ff_start, ff_idx, fb_start, fb_idx, m, vol_b, wall, h, dW, period, dt,
+def _jacobi_diagonal(x, rho, mu, xb, ff_start, ff_idx, ff_f, fb_start, fb_idx, fb_f, m, vol_b, wall, h, period, dt,
                      out):
     """Preconditioner: 1 + dt times the diagonal of the pair (Morris) Laplacian with the same
     mu, which has the scale of the diagonal of dt G^T mu G / m."""
@@ -56,12 +55,14 @@ def _jacobi_diagonal(x, rho, mu, xb, ff_start, ff_idx, fb_start, fb_idx, m, vol_
             j = ff_idx[s]
             if j == i:
                 continue
-            dx, dy, dz, r = pair_vector(x, i, x, j, period)
-            acc -= m * (mu[i] + mu[j]) / (rho[i] * rho[j]) * kernel_derivative(dW, r, h) * r / (r * r + eps2)
+            dx, dy, dz = pair_offset(x[i, 0], x[i, 1], x[i, 2], x, j, period)
+            r2 = dx * dx + dy * dy + dz * dz
+            acc -= m * (mu[i] + mu[j]) / (rho[i] * rho[j]) * ff_f[s] * r2 / (r2 + eps2)
         for s in range(fb_start[i], fb_start[i + 1]):
             b = fb_idx[s]
-            dx, dy, dz, r = pair_vector(x, i, xb, b, period)
-            acc -= wall * 4.0 * vol_b[b] * mu[i] / rho[i] * kernel_derivative(dW, r, h) * r / (r * r + eps2)
+            dx, dy, dz = pair_offset(x[i, 0], x[i, 1], x[i, 2], xb, b, period)
+            r2 = dx * dx + dy * dy + dz * dz
+            acc -= wall * 4.0 * vol_b[b] * mu[i] / rho[i] * fb_f[s] * r2 / (r2 + eps2)
         out[i] = 1.0 + dt * acc
 
 
@@ -103,11 +104,11 @@ class ImplicitViscosity:
             self._n = n
 
     def _strain(self, d, u, rho):
-        strain_rate(d.x, u, rho, d.xb, *d.fluid_lists, d.m, d.vol_b, self.wall, d.h, d.dW, d.period, self._gamma)
+        strain_rate(d.x, u, rho, d.xb, *d.fluid_factor_lists, d.m, d.vol_b, self.wall, d.period, self._gamma)
 
     def _matvec(self, d, u, rho, mu, dt):
         """A u = u - dt a_mu(u), (N,3), with the pair form of the viscous acceleration."""
-        laplacian_viscous_accel(d.x, u, rho, mu, d.xb, *d.fluid_lists, d.m, d.psi_b, self.wall, d.h, d.dW,
+        laplacian_viscous_accel(d.x, u, rho, mu, d.xb, *d.fluid_factor_lists, d.m, d.psi_b, self.wall, d.h,
                                 d.period, self._acc)
         return u - dt * self._acc
 
@@ -133,7 +134,7 @@ class ImplicitViscosity:
             self.update_viscosity(d, u, rho, mu, gamma_dot)
             if bnorm == 0.0 or not np.any(mu):
                 break
-            _jacobi_diagonal(d.x, rho, mu, d.xb, *d.fluid_lists, d.m, d.vol_b, self.wall, d.h, d.dW, d.period, dt,
+            _jacobi_diagonal(d.x, rho, mu, d.xb, *d.fluid_factor_lists, d.m, d.vol_b, self.wall, d.h, d.period, dt,
                              self._diag)
             inv = (1.0 / self._diag)[:, None]
             r = b - self._matvec(d, u, rho, mu, dt)
