@@ -62,10 +62,14 @@ def test_hydrostatic_tank_settles():
                           time={"mode": "adaptive", "dt": 1e-3, "dt_max": 2e-3, "end": 0.3},
                           pressure={"eta": 1e-4}))
     assert 9000 <= sim.particles.n <= 11000
-    sim.run()
+    # the settled column still breathes (a vertical mode of a few percent of the floor
+    # pressure, period ~0.06 s): compare the floor pressure averaged over the last 0.1 s
+    sim.run(0.2)
+    floor = []
+    sim.run(callbacks=[lambda sim, st: floor.append(floor_pressure(sim, L))])
     p = sim.particles
     assert (p.rho.max() - RHO0) / RHO0 < 0.01
-    assert floor_pressure(sim, L) == pytest.approx(RHO0 * G * (H + s / 2), rel=0.05)
+    assert np.mean(floor) == pytest.approx(RHO0 * G * (H + s / 2), rel=0.05)
     assert np.linalg.norm(p.v, axis=1).max() < 1e-2
     assert all(st.density_error_avg <= 1e-4 for st in sim.stats)
 

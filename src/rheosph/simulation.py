@@ -72,8 +72,9 @@ class Simulation:
         periodic = tuple(bool(p) for p in getattr(scene.domain, "periodic", (False, False, False))) \
             if scene.domain is not None else (False, False, False)
         self.domain = (np.asarray(init.domain_min, float), np.asarray(init.domain_max, float), periodic)
-        grid = Grid.build(self.domain[0], self.domain[1], self.h, periodic)
-        search = NeighborSearch(grid, init.boundary_x, self.h)
+        skin = float(scene.neighbors.skin) * self.h
+        grid = Grid.build(self.domain[0], self.domain[1], self.h + skin, periodic)
+        search = NeighborSearch(grid, init.boundary_x, self.h, kid, skin)
         bb = search.boundary_self()
         vol = boundary_volumes(search.xb, bb, self.h, kid, grid.period)
         # Box walls continue the fluid lattice with enough layers to fill the kernel support, so

@@ -12,43 +12,80 @@ import numpy as np
 
 from .diagnostics import StepStats, check_particles, kinetic_energy
 from .errors import SimulationError
-from .neighbors import Grid, active_transpose, bin_points, morton_order, query
-from .sph import Discretisation, density_alpha
+from .neighbors import Grid, NeighborList, active_transpose, bin_points, max_relative_displacement, morton_order, query
+from .sph import Discretisation, density_alpha, within_support
 
 
 class NeighborSearch:
     """Fluid-fluid and fluid-boundary neighbour lists on a fixed grid.
 
-    Static boundary particles are binned once; the fluid is re-binned every step. Only the
-    boundary particles within reach of the fluid ("active") take part in a step: their
-    fluid neighbours come from transposing the fluid-boundary lists, so walls far from the
-    fluid (most of a large container) cost nothing per step.
+    Static boundary particles are binned once. The fluid-fluid pairs come from Verlet lists:
+    a cell search for pairs within ``h + skin``, kept while no two particles can have moved
+    ``skin`` closer to each other (twice ``max_relative_displacement`` below ``skin``); each
+    step then only keeps the pairs within ``h`` and computes their gradient factors
+    (``sph.within_support``). ``skin = 0`` searches the cells every step. Only the boundary
+    particles within reach of the fluid ("active") take part in a step: their fluid
+    neighbours come from transposing the fluid-boundary lists (searched every step), so walls
+    far from the fluid (most of a large container) cost nothing per step.
+
+    Parameters
+    ----------
+    grid : Grid, with cells of at least ``h + skin``
+    xb : (Nb,3) boundary positions [m]
+    h : support radius [m]
+    kernel : kernel id (``rheosph.kernels.kernel_id``), for the gradient factors
+    skin : Verlet skin [m]
     """
 
-    def __init__(self, grid: Grid, xb: np.ndarray, h: float):
+    def __init__(self, grid: Grid, xb: np.ndarray, h: float, kernel: int = 0, skin: float = 0.0):
         self.grid = grid
         self.h = float(h)
+        self.kernel = int(kernel)
+        self.skin = float(skin)
         self.xb = np.ascontiguousarray(xb, dtype=np.float64).reshape(-1, 3)
         self.boundary_cells = bin_points(self.xb, grid)
-        self._pairs = {"ff": 0, "fb": 0}  # last step's pair counts: the next query's capacity
+        self._pairs = {"ff": 0, "fb": 0}  # last pair counts: the next query's capacity
+        self._verlet = None
+        self._x_ref = None
+        self.searches = 0  #: cell searches of the fluid-fluid pairs so far
 
     def boundary_self(self):
         """Boundary-boundary lists (self included), for the boundary volumes."""
         return query(self.xb, self.xb, self.boundary_cells, self.grid, self.h)
 
+    def invalidate(self):
+        """Forget the Verlet lists (the particles were re-sorted)."""
+        self._verlet = None
+
+    def _stale(self, x) -> bool:
+        if self._verlet is None or self.skin <= 0.0 or self._x_ref.shape != x.shape:
+            return True
+        return 2.0 * max_relative_displacement(x, self._x_ref) >= self.skin
+
     def update(self, x: np.ndarray):
         """Neighbour lists for fluid positions ``x`` [m].
 
-        Returns ``(ff, fb, bf, active)``: fluid-fluid lists; fluid-boundary lists whose
-        indices count within ``active``, the boundary particles with a fluid neighbour;
-        and the fluid neighbours of each active boundary particle.
+        Returns ``(ff, fb, bf, active, ff_f)``: fluid-fluid lists (pairs within h);
+        fluid-boundary lists whose indices count within ``active``, the boundary particles
+        with a fluid neighbour; the fluid neighbours of each active boundary particle; and
+        the gradient factors of the ff pairs (None when ``skin = 0``).
         """
-        cells = bin_points(x, self.grid)
-        ff = query(x, x, cells, self.grid, self.h, capacity=self._capacity("ff"))
+        if self._stale(x):
+            cells = bin_points(x, self.grid)
+            self._verlet = query(x, x, cells, self.grid, self.h + self.skin, capacity=self._capacity("ff"))
+            self._pairs["ff"] = self._verlet.idx.shape[0]
+            self._x_ref = x.copy()
+            self.searches += 1
+        if self.skin > 0.0:
+            start, idx, ff_f = within_support(x, self._verlet.start, self._verlet.idx, self.h, self.kernel,
+                                              self.grid.period)
+            ff = NeighborList(start, idx)
+        else:
+            ff, ff_f = self._verlet, None
         fb = query(x, self.xb, self.boundary_cells, self.grid, self.h, capacity=self._capacity("fb"))
-        self._pairs["ff"], self._pairs["fb"] = ff.idx.shape[0], fb.idx.shape[0]
+        self._pairs["fb"] = fb.idx.shape[0]
         active, fb, bf = active_transpose(fb, self.xb.shape[0])
-        return ff, fb, bf, active
+        return ff, fb, bf, active, ff_f
 
     def _capacity(self, kind: str) -> int:
         last = self._pairs[kind]
@@ -78,7 +115,8 @@ class Stepper:
     m : float, fluid particle mass [kg]
     rho0 : float, rest density [kg/m^3]
     accel : (3,) external acceleration, gravity plus body acceleration [m/s^2]
-    pressure : pressure solver with ``prepare(d, rho, alpha, rho0)``, ``solve(d, rho, v, p, dt, rho0)``
+    pressure : pressure solver with ``prepare(d, rho, alpha, rho0)``, ``solve(d, rho, v, p, dt, rho0)``,
+        ``permute(order)`` (called when the particles are re-sorted)
         and, when its ``divergence`` is set, ``solve_divergence(d, v, dt, rho0)``
     viscosity : viscosity solver with ``apply(d, v, rho, mu, gamma_dot, dt)``
     domain : (lo, hi, periodic) for the failure checks
@@ -107,10 +145,10 @@ class Stepper:
 
     def discretise(self, state) -> Discretisation:
         """Neighbour lists for the current positions, bundled for the operators."""
-        ff, fb, bf, active = self.search.update(state.x)
+        ff, fb, bf, active, ff_f = self.search.update(state.x)
         b = self.boundary
         return Discretisation.build(state.x, b.x[active], ff, fb, bf, self.m, b.psi[active], b.volume[active],
-                                    self.h, self.dW, self.period, active)
+                                    self.h, self.dW, self.period, active, ff_f)
 
     def step(self, state, dt: float, index: int, t: float) -> StepStats:
         """Advance ``state`` in place from time t to t + dt [s]; return the step's statistics."""
@@ -119,7 +157,10 @@ class Stepper:
 
         # --- neighbourhoods (compact hashing), with a Z-order re-sort every few steps
         if self.sort_every and index % self.sort_every == 0:
-            state.permute(self.search.sort_order(state.x))
+            order = self.search.sort_order(state.x)
+            state.permute(order)
+            self.pressure.permute(order)
+            self.search.invalidate()
         d = self.discretise(state)
         w1 = time.perf_counter()
         timings["neighbors"] = w1 - w0
@@ -138,8 +179,9 @@ class Stepper:
         timings["density"] = w2 - w1
 
         # --- divergence-free velocity (DFSPH; rheosph addition, see rheosph.pressure.projection)
+        div_it = 0
         if self.pressure.divergence:
-            self.pressure.solve_divergence(d, state.v, dt, self.rho0)
+            div_it = self.pressure.solve_divergence(d, state.v, dt, self.rho0).iterations
 
         # --- first intermediate velocity v* from the external forces (Eq. 11)
         state.v += dt * self.accel
@@ -175,6 +217,7 @@ class Stepper:
             pressure_iterations=proj.iterations,
             density_error_avg=proj.density_error_avg,
             density_error_max=proj.density_error_max,
+            divergence_iterations=div_it,
             viscosity_iterations=vis_it,
             viscosity_residual=vis_res,
             kinetic_energy=ke,

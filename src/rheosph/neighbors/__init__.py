@@ -7,12 +7,13 @@ Public API
 ``query``             fixed-radius neighbours of query points among binned sources, CSR
 ``NeighborList``      CSR arrays ``start`` (N+1,) and ``idx`` (M,)
 ``active_transpose``  lists restricted to the sources that occur, and their transpose
+``max_relative_displacement``  how far points moved apart since a reference (Verlet test)
 ``morton_order``      a permutation along the Z-order curve of the cells
 ``brute_force``       O(N^2) reference (tests)
 """
 
-from .grid import CellIndex, Grid, NeighborList, active_transpose, bin_points, query
+from .grid import CellIndex, Grid, NeighborList, active_transpose, bin_points, max_relative_displacement, query
 from .zsort import morton_order
 from .brute import brute_force
 
-__all__ = ["Grid", "CellIndex", "NeighborList", "bin_points", "query", "active_transpose", "morton_order", "brute_force"]
+__all__ = ["Grid", "CellIndex", "NeighborList", "bin_points", "query", "active_transpose", "max_relative_displacement", "morton_order", "brute_force"]

@@ -341,3 +341,35 @@ def active_transpose(lists: NeighborList, n_sources: int):
     """
     active, local_idx, t_start, t_idx = _active_transpose(lists.start, lists.idx, int(n_sources))
     return active, NeighborList(lists.start, local_idx), NeighborList(t_start, t_idx)
+
+
+@njit(**PARALLEL)
+def _max_relative_displacement(x, x_ref):
+    n = x.shape[0]
+    sx = 0.0
+    sy = 0.0
+    sz = 0.0
+    for i in prange(n):
+        sx += x[i, 0] - x_ref[i, 0]
+        sy += x[i, 1] - x_ref[i, 1]
+        sz += x[i, 2] - x_ref[i, 2]
+    cx = sx / max(n, 1)
+    cy = sy / max(n, 1)
+    cz = sz / max(n, 1)
+    worst = 0.0
+    for i in prange(n):
+        dx = x[i, 0] - x_ref[i, 0] - cx
+        dy = x[i, 1] - x_ref[i, 1] - cy
+        dz = x[i, 2] - x_ref[i, 2] - cz
+        worst = max(worst, dx * dx + dy * dy + dz * dz)
+    return math.sqrt(worst)
+
+
+def max_relative_displacement(x: np.ndarray, x_ref: np.ndarray) -> float:
+    """max_k |(x_k - x_ref_k) - c| [m] with c the mean displacement.
+
+    Any two points have moved relative to each other by at most twice this much
+    (|d_i - d_j| <= |d_i - c| + |d_j - c|), whatever their common motion: the test for
+    keeping Verlet lists of a fluid in free fall, which moves a lot but not apart.
+    """
+    return float(_max_relative_displacement(x, x_ref))

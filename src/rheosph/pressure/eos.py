@@ -36,6 +36,9 @@ class EquationOfState:
         self.stiffness = float(stiffness)
         self.wall_coverage = float(wall_coverage)
 
+    def permute(self, order):
+        """Nothing per particle is kept between steps."""
+
     def prepare(self, d, rho, alpha, rho0):
         self._active = d.boundary_index()
         self._static_b = self.rho_wall_static[self._active]

@@ -103,9 +103,11 @@ class PressureProjection:
     eta : float
         Tolerance on the average relative density error (paper: 0.01).
     min_iterations, max_iterations : int
-        Bounds on the number of velocity updates per step (paper: at least 2).
+        Bounds on the number of velocity updates per step (paper: at least 2). The
+        divergence solve makes at least ``divergence_min_iterations``.
     warm_start : bool
-        Start from ``warm_start_factor`` times the previous step's pressure.
+        Start each solve from ``warm_start_factor`` times the previous step's stiffness of
+        the same solve (kept per particle, re-sorted with the particles by ``permute``).
     divergence : bool
         Also remove the compressive velocity divergence before the external forces.
     wall_coverage : float
@@ -116,7 +118,7 @@ class PressureProjection:
     """
 
     def __init__(self, rho_wall_static, eta=1e-3, min_iterations=2, max_iterations=100, warm_start=False,
-                 warm_start_factor=0.5, divergence=True, wall_coverage=0.08):
+                 warm_start_factor=0.5, divergence=True, wall_coverage=0.08, divergence_min_iterations=2):
         self.rho_wall_static = np.ascontiguousarray(rho_wall_static, dtype=np.float64)
         self.eta = float(eta)
         self.min_iterations = int(min_iterations)
@@ -125,9 +127,20 @@ class PressureProjection:
         self.warm_start_factor = float(warm_start_factor)
         self.divergence = bool(divergence)
         self.wall_coverage = float(wall_coverage)
-        self.pi_wall = np.zeros(self.rho_wall_static.shape[0])
+        self.divergence_min_iterations = int(divergence_min_iterations)
+        nb = self.rho_wall_static.shape[0]
+        self.pi_wall = np.zeros(nb)  # density solve, per wall particle (full set)
+        self._pi_wall_div = np.zeros(nb)  # divergence solve
+        self._warm = np.zeros(0)  # density solve, per fluid particle
+        self._warm_div = np.zeros(0)  # divergence solve
         self._n = -1
         self._cap = 0
+
+    def permute(self, order):
+        """Follow a re-sort of the fluid particles (new[k] = old[order[k]])."""
+        if self._warm.shape[0] == order.shape[0]:
+            self._warm = self._warm[order]
+            self._warm_div = self._warm_div[order]
 
     def prepare(self, d, rho, alpha, rho0):
         """Per-step set-up: wall densities and the diagonal (alpha) of every row.
@@ -140,6 +153,8 @@ class PressureProjection:
             for name in ("_pi", "_dpi", "_drho", "_err", "_rho", "_ref", "_inv_diag", "_pi_div", "_diag_b"):
                 setattr(self, name, np.zeros(self._cap))
             self._acc = np.zeros((nf, 3))
+            if self._warm.shape[0] != nf:
+                self._warm, self._warm_div = np.zeros(nf), np.zeros(nf)
             self._n = nf
         self._m = ntot
         self._active = d.boundary_index()
@@ -168,7 +183,24 @@ class PressureProjection:
                              self._acc)
         return self._acc
 
-    def _iterate(self, d, v, ref, dt, rho0, pi, eta):
+    def _warm_start(self, d, v, dt, pi, fluid, wall):
+        """pi = factor * (last step's fluid and wall stiffness), rows not taking part left at
+        0, and its velocity correction applied."""
+        nf, ntot = d.n, self._m
+        if not self.warm_start:
+            return
+        pi[:nf] = self.warm_start_factor * fluid
+        pi[nf:] = self.warm_start_factor * wall[self._active]
+        pi[self._inv_diag[:ntot] == 0.0] = 0.0
+        _accumulate(pi[:0], pi[:0], v, dt, self._accel(d, pi))
+
+    def _keep(self, d, pi, fluid, wall):
+        nf = d.n
+        fluid[:] = pi[:nf]
+        wall[:] = 0.0
+        wall[self._active] = pi[nf:]
+
+    def _iterate(self, d, v, ref, dt, rho0, pi, eta, min_iterations):
         nf = d.n
         ntot = self._m
         drho, err, dpi, inv_diag = self._drho[:ntot], self._err[:ntot], self._dpi[:ntot], self._inv_diag[:ntot]
@@ -178,7 +210,7 @@ class PressureProjection:
             divergence_all(d.x, v, *args, drho[:nf], drho[nf:])
             avg = _stiffness_increment(ref, drho, inv_diag, dt, rho0, nf, err, dpi) / max(nf, 1)
             converged = avg <= eta
-            if (converged and it >= self.min_iterations) or it >= self.max_iterations:
+            if (converged and it >= min_iterations) or it >= self.max_iterations:
                 break
             _accumulate(pi, dpi, v, dt, self._accel(d, dpi))
             it += 1
@@ -192,24 +224,21 @@ class PressureProjection:
         ref.fill(rho0)
         pi = self._pi_div[:ntot]
         pi[:] = 0.0
-        return self._iterate(d, v, ref, dt, rho0, pi, self.eta)
+        self._warm_start(d, v, dt, pi, self._warm_div, self._pi_wall_div)
+        res = self._iterate(d, v, ref, dt, rho0, pi, self.eta, self.divergence_min_iterations)
+        self._keep(d, pi, self._warm_div, self._pi_wall_div)
+        return res
 
     def solve(self, d, rho, v, p, dt, rho0) -> ProjectionResult:
         """Correct the velocities ``v`` (N,3) [m/s] in place so the predicted density stays
         within ``eta`` of ``rho0`` [kg/m^3]; write the fluid pressure ``p`` (N,) [Pa] in place:
-        rho^2 times the stiffness of this solve plus that of this step's divergence solve
-        (p is also the warm start when that is on)."""
+        rho^2 times the stiffness of this solve plus that of this step's divergence solve."""
         nf, ntot = d.n, self._m
         pi = self._pi[:ntot]
         pi[:] = 0.0
-        if self.warm_start:
-            pi[:nf] = self.warm_start_factor * p / (rho * rho)
-            pi[nf:] = self.warm_start_factor * self.pi_wall[self._active]
-            pi[self._inv_diag[:ntot] == 0.0] = 0.0
-            v += dt * self._accel(d, pi)
-        res = self._iterate(d, v, self._rho[:ntot], dt, rho0, pi, self.eta)
-        self.pi_wall[:] = 0.0
-        self.pi_wall[self._active] = pi[nf:]
+        self._warm_start(d, v, dt, pi, self._warm, self.pi_wall)
+        res = self._iterate(d, v, self._rho[:ntot], dt, rho0, pi, self.eta, self.min_iterations)
+        self._keep(d, pi, self._warm, self.pi_wall)
         # The pressure is the multiplier of the whole step's velocity correction: the
         # divergence solve's share belongs to it too (without it, p in a tank at rest came
         # out 5-10 % below rho g (H - z), the divergence solve carrying the rest).

@@ -504,8 +504,9 @@ class PressureConfig(_Model):
         0.3, "A step whose summation density exceeds rho0 by more than this fraction anywhere "
         "fails the run (instability detection)", unit="1", gt=0, le=10)
     warm_start: bool = _field(
-        False, "Start from half the previous step's pressure (off: in a tank at rest a cold start "
-        "left less velocity noise)", unit="-")
+        False, "Start each pressure and divergence solve from half the previous step's stiffness "
+        "(fewer iterations; off by default: with it a tank at rest settled to a floor pressure 7 % "
+        "low and a dam break threw a particle through the wall)", unit="-")
 
     @field_validator("max_iterations")
     @classmethod
@@ -542,6 +543,11 @@ class NeighborConfig(_Model):
     sort_every: int = _field(
         16, "Steps between space-filling-curve re-sorts of the particles; 0 = never",
         unit="1", ge=0)
+    skin: float = _field(
+        0.1, "Verlet skin as a fraction of the support radius: the cell search runs for pairs "
+        "within (1 + skin) h and is kept until the particles have moved half the skin relative "
+        "to each other; each step only filters those pairs (0 = a cell search every step)",
+        unit="1", ge=0, le=1)
 
 
 OutputField = Literal["velocity", "density", "pressure", "viscosity", "shear_rate"]

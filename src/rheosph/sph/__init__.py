@@ -21,6 +21,7 @@ from .operators import (
     pair_vector,
     strain_rate,
     viscous_accel,
+    within_support,
 )
 from .wall_pressure import divergence_all, pressure_accel_walls, wall_density, wall_diagonal
 
@@ -37,4 +38,5 @@ __all__ = [
     "viscous_accel",
     "wall_density",
     "wall_diagonal",
+    "within_support",
 ]

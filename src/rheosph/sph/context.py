@@ -69,12 +69,15 @@ class Discretisation:
         return self.active if self.active is not None else np.arange(self.xb.shape[0])
 
     @classmethod
-    def build(cls, x, xb, ff, fb, bf, m, psi_b, vol_b, h, kernel, period, active=None):
-        """Bundle the lists (``NeighborList`` ff, fb, bf) and compute the pair factors."""
+    def build(cls, x, xb, ff, fb, bf, m, psi_b, vol_b, h, kernel, period, active=None, ff_f=None):
+        """Bundle the lists (``NeighborList`` ff, fb, bf) and compute the pair factors
+        (those of ff only when ``ff_f`` is not given)."""
         from .operators import grad_factors
 
-        ff_f, fb_f, bf_f = grad_factors(x, xb, ff.start, ff.idx, fb.start, fb.idx, bf.start, bf.idx, h, kernel,
-                                        period)
+        known = ff_f
+        ff_f, fb_f, bf_f = grad_factors(x, xb, ff.start, None if known is not None else ff.idx, fb.start, fb.idx,
+                                        bf.start, bf.idx, h, kernel, period)
+        ff_f = known if known is not None else ff_f
         return cls(x, xb, ff.start, ff.idx, fb.start, fb.idx, m, psi_b, vol_b, h, kernel, kernel, period,
                    bf.start, bf.idx, ff_f, fb_f, bf_f, active)
 

@@ -53,6 +53,45 @@ def _pair_factors(xq, start, idx, xs, h, dW, period, out):
             out[s] = _grad_factor(r, h, dW)
 
 
+@njit(**PARALLEL)
+def _within_support(x, start, idx, h, dW, period):
+    n = x.shape[0]
+    h2 = h * h
+    counts = np.empty(n + 1, dtype=np.int64)
+    counts[0] = 0
+    for i in prange(n):
+        c = 0
+        for s in range(start[i], start[i + 1]):
+            dx, dy, dz = pair_offset(x[i, 0], x[i, 1], x[i, 2], x, idx[s], period)
+            if dx * dx + dy * dy + dz * dz < h2:
+                c += 1
+        counts[i + 1] = c
+    out_start = np.cumsum(counts)
+    out_idx = np.empty(out_start[n], dtype=np.int32)
+    out_f = np.empty(out_start[n], dtype=np.float32)
+    for i in prange(n):
+        q = out_start[i]
+        for s in range(start[i], start[i + 1]):
+            j = idx[s]
+            dx, dy, dz = pair_offset(x[i, 0], x[i, 1], x[i, 2], x, j, period)
+            r2 = dx * dx + dy * dy + dz * dz
+            if r2 < h2:
+                out_idx[q] = j
+                out_f[q] = _grad_factor(math.sqrt(r2), h, dW)
+                q += 1
+    return out_start, out_idx, out_f
+
+
+def within_support(x, start, idx, h, dW, period):
+    """Keep the pairs of the CSR lists ``(start, idx)`` (fluid-fluid, e.g. Verlet lists with
+    a skin) that lie within the support ``h`` [m] now, with their gradient factors.
+
+    Returns ``(start, idx, factors)``: the exact lists and dW(r)/r [1/m^5] (float32) of each
+    kept pair, as ``grad_factors`` would compute them.
+    """
+    return _within_support(x, start, idx, float(h), dW, period)
+
+
 def grad_factors(x, xb, ff_start, ff_idx, fb_start, fb_idx, bf_start, bf_idx, h, dW, period):
     """Kernel-gradient factors dW(r_ij)/r_ij [1/m^5] of every pair of the three lists, float32.
 
@@ -64,6 +103,9 @@ def grad_factors(x, xb, ff_start, ff_idx, fb_start, fb_idx, bf_start, bf_idx, h,
     """
     out = []
     for xq, start, idx, xs in ((x, ff_start, ff_idx, x), (x, fb_start, fb_idx, xb), (xb, bf_start, bf_idx, x)):
+        if idx is None:  # already known (``within_support``)
+            out.append(None)
+            continue
         f = np.empty(idx.shape[0], dtype=np.float32)
         _pair_factors(xq, start, idx, xs, float(h), dW, period, f)
         out.append(f)
