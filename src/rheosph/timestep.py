@@ -71,10 +71,11 @@ class NeighborSearch:
         the gradient factors of the ff pairs (None when ``skin = 0``).
         """
         if self._stale(x):
+            self._verlet = None  # drop the old lists before the new ones are made (peak memory)
             cells = bin_points(x, self.grid)
             self._verlet = query(x, x, cells, self.grid, self.h + self.skin, capacity=self._capacity("ff"))
             self._pairs["ff"] = self._verlet.idx.shape[0]
-            self._x_ref = x.copy()
+            self._x_ref = x.astype(np.float32)  # the displacement test needs no more
             self.searches += 1
         if self.skin > 0.0:
             start, idx, ff_f = within_support(x, self._verlet.start, self._verlet.idx, self.h, self.kernel,

@@ -62,15 +62,16 @@ class ProjectionResult:
 
 
 @njit(**PARALLEL)
-def _stiffness_increment(rho, drho, inv_diag, dt, rho0, nf, err, dpi):
-    """err_a = max(rho*_a - rho0, 0) / rho0 with rho*_a = rho_a + dt drho_a, and the
+def _stiffness_increment(rho, drho, inv_diag, dt, rho0, nf, density, err, dpi):
+    """err_a = max(rho*_a - rho0, 0) / rho0 with rho*_a = rho_a + dt drho_a (rho_a = rho0 when
+    ``density`` is false: the divergence solve), and the
     increment of pi = k / rho = p / rho^2: dpi_a = max(rho*_a - rho0, 0) / (dt^2 diag_a)
     (that is k_a = (rho*_a - rho0) alpha_a / dt^2 with alpha_a = rho_a / diag_a, Eq. 21).
     Returns the sum of err over the first ``nf`` rows (the fluid)."""
     inv_dt2 = 1.0 / (dt * dt)
     total = 0.0
-    for a in prange(rho.shape[0]):
-        e = rho[a] + dt * drho[a] - rho0
+    for a in prange(drho.shape[0]):
+        e = (rho[a] - rho0 if density else 0.0) + dt * drho[a]
         if e > 0.0:
             err[a] = e / rho0
             dpi[a] = e * inv_dt2 * inv_diag[a]
@@ -149,11 +150,11 @@ class PressureProjection:
         nf, nb = d.n, d.xb.shape[0]
         ntot = nf + nb
         if ntot > self._cap or nf != self._n:
-            self._cap = max(ntot + ntot // 4, self._cap)
-            for name in ("_pi", "_dpi", "_drho", "_err", "_rho", "_ref", "_inv_diag", "_pi_div", "_diag_b"):
+            self._cap = max(ntot + ntot // 8, self._cap)
+            for name in ("_pi", "_dpi", "_drho", "_err", "_rho", "_inv_diag", "_pi_div", "_diag_b"):
                 setattr(self, name, np.zeros(self._cap))
             self._acc = np.zeros((nf, 3))
-            if self._warm.shape[0] != nf:
+            if self.warm_start and self._warm.shape[0] != nf:
                 self._warm, self._warm_div = np.zeros(nf), np.zeros(nf)
             self._n = nf
         self._m = ntot
@@ -196,11 +197,12 @@ class PressureProjection:
 
     def _keep(self, d, pi, fluid, wall):
         nf = d.n
-        fluid[:] = pi[:nf]
+        if self.warm_start:
+            fluid[:] = pi[:nf]
         wall[:] = 0.0
         wall[self._active] = pi[nf:]
 
-    def _iterate(self, d, v, ref, dt, rho0, pi, eta, min_iterations):
+    def _iterate(self, d, v, rho, density, dt, rho0, pi, eta, min_iterations):
         nf = d.n
         ntot = self._m
         drho, err, dpi, inv_diag = self._drho[:ntot], self._err[:ntot], self._dpi[:ntot], self._inv_diag[:ntot]
@@ -208,7 +210,7 @@ class PressureProjection:
         it = 0
         while True:
             divergence_all(d.x, v, *args, drho[:nf], drho[nf:])
-            avg = _stiffness_increment(ref, drho, inv_diag, dt, rho0, nf, err, dpi) / max(nf, 1)
+            avg = _stiffness_increment(rho, drho, inv_diag, dt, rho0, nf, density, err, dpi) / max(nf, 1)
             converged = avg <= eta
             if (converged and it >= min_iterations) or it >= self.max_iterations:
                 break
@@ -220,12 +222,10 @@ class PressureProjection:
         """Remove the compressive velocity divergence of ``v`` (N,3) [m/s] in place (DFSPH's
         divergence-free solve: the same iteration without the static density error)."""
         ntot = self._m
-        ref = self._ref[:ntot]
-        ref.fill(rho0)
         pi = self._pi_div[:ntot]
         pi[:] = 0.0
         self._warm_start(d, v, dt, pi, self._warm_div, self._pi_wall_div)
-        res = self._iterate(d, v, ref, dt, rho0, pi, self.eta, self.divergence_min_iterations)
+        res = self._iterate(d, v, self._rho[:ntot], False, dt, rho0, pi, self.eta, self.divergence_min_iterations)
         self._keep(d, pi, self._warm_div, self._pi_wall_div)
         return res
 
@@ -237,7 +237,7 @@ class PressureProjection:
         pi = self._pi[:ntot]
         pi[:] = 0.0
         self._warm_start(d, v, dt, pi, self._warm, self.pi_wall)
-        res = self._iterate(d, v, self._rho[:ntot], dt, rho0, pi, self.eta, self.min_iterations)
+        res = self._iterate(d, v, self._rho[:ntot], True, dt, rho0, pi, self.eta, self.min_iterations)
         self._keep(d, pi, self._warm, self.pi_wall)
         # The pressure is the multiplier of the whole step's velocity correction: the
         # divergence solve's share belongs to it too (without it, p in a tank at rest came

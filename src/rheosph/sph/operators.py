@@ -166,7 +166,8 @@ def density_alpha(x, xb, ff_start, ff_idx, fb_start, fb_idx, m, psi_b, h, W, dW,
 
 @njit(**PARALLEL)
 def strain_rate(x, v, rho, xb, ff_start, ff_idx, ff_f, fb_start, fb_idx, fb_f, m, vol_b, wall, period, out):
-    """Strain-rate tensor gamma = grad v + grad v^T as a 6-vector (xx, yy, zz, xy, xz, yz) [1/s].
+    """Strain-rate tensor gamma = grad v + grad v^T as a 6-vector (xx, yy, zz, xy, xz, yz) [1/s],
+    or, when ``out`` has one column, only its Frobenius norm sqrt(gamma : gamma), the shear rate.
 
     .. math::
 
@@ -222,12 +223,21 @@ def strain_rate(x, v, rho, xb, ff_start, ff_idx, ff_f, fb_start, fb_idx, fb_f, m
                 gzx += uz * dx
                 gzy += uz * dy
                 gzz += uz * dz
-        out[i, 0] = 2.0 * gxx
-        out[i, 1] = 2.0 * gyy
-        out[i, 2] = 2.0 * gzz
-        out[i, 3] = gxy + gyx
-        out[i, 4] = gxz + gzx
-        out[i, 5] = gyz + gzy
+        g0 = 2.0 * gxx
+        g1 = 2.0 * gyy
+        g2 = 2.0 * gzz
+        g3 = gxy + gyx
+        g4 = gxz + gzx
+        g5 = gyz + gzy
+        if out.shape[1] == 1:  # the shear rate only: the Frobenius norm of gamma
+            out[i, 0] = math.sqrt(g0 * g0 + g1 * g1 + g2 * g2 + 2.0 * (g3 * g3 + g4 * g4 + g5 * g5))
+        else:
+            out[i, 0] = g0
+            out[i, 1] = g1
+            out[i, 2] = g2
+            out[i, 3] = g3
+            out[i, 4] = g4
+            out[i, 5] = g5
 
 
 @njit(**PARALLEL)

@@ -15,11 +15,14 @@ from ..sph import laplacian_viscous_accel, strain_rate, viscous_accel
 
 @njit(**PARALLEL)
 def stress_from_strain(gamma, mu, sigma, gamma_dot):
-    """sigma = mu gamma (6-vectors) and gamma_dot = sqrt(gamma : gamma) [1/s]."""
+    """sigma = mu gamma (6-vectors) and gamma_dot = sqrt(gamma : gamma) [1/s]; a sigma with
+    no rows is left alone (only the shear rate is wanted)."""
+    stress = sigma.shape[0] > 0
     for i in prange(gamma.shape[0]):
         gamma_dot[i] = frob6(gamma[i, 0], gamma[i, 1], gamma[i, 2], gamma[i, 3], gamma[i, 4], gamma[i, 5])
-        for c in range(6):
-            sigma[i, c] = mu[i] * gamma[i, c]
+        if stress:
+            for c in range(6):
+                sigma[i, c] = mu[i] * gamma[i, c]
 
 
 def viscous_dt_limit(h, rho0, mu_max, factor=0.1):
@@ -55,8 +58,11 @@ class ExplicitViscosity:
 
     def _scratch(self, n):
         if n != self._n:
-            self._gamma = np.zeros((n, 6))
-            self._sigma = np.zeros((n, 6))
+            # the tensor and the stress only where they are used: the strain form, or a
+            # model; a Newtonian Laplacian step needs the shear rate alone (for the output)
+            full = self.form == "strain" or self.model is not None
+            self._gamma = np.zeros((n, 6 if full else 1))
+            self._sigma = np.zeros((n if self.form == "strain" else 0, 6))
             self._acc = np.zeros((n, 3))
             self._n = n
 
@@ -67,7 +73,10 @@ class ExplicitViscosity:
         """
         self._scratch(d.n)
         strain_rate(d.x, v, rho, d.xb, *d.fluid_factor_lists, d.m, d.vol_b, self.wall, d.period, self._gamma)
-        stress_from_strain(self._gamma, mu, self._sigma, gamma_dot)
+        if self._gamma.shape[1] == 1:
+            gamma_dot[:] = self._gamma[:, 0]
+        else:
+            stress_from_strain(self._gamma, mu, self._sigma, gamma_dot)
         if self.model is not None:
             mu[:] = self.dynamic_factor * self.model.viscosity(gamma_dot)
             stress_from_strain(self._gamma, mu, self._sigma, gamma_dot)

@@ -98,7 +98,7 @@ class ImplicitViscosity:
     def _scratch(self, n):
         if n != self._n:
             self._gamma = np.zeros((n, 6))
-            self._sigma = np.zeros((n, 6))
+            self._sigma = np.zeros((0, 6))  # the shear rate is wanted, not the stress
             self._acc = np.zeros((n, 3))
             self._diag = np.zeros(n)
             self._n = n
@@ -121,7 +121,7 @@ class ImplicitViscosity:
 
     def apply(self, d, v, rho, mu, gamma_dot, dt):
         """Replace ``v`` (v**, N x 3) [m/s] by v(t + dt) in place; write ``mu`` [Pa s] and
-        ``gamma_dot`` [1/s]. Returns (CG iterations summed over the Picard updates, final
+        ``gamma_dot`` [1/s] of the last Picard update (from v** with one update). Returns (CG iterations summed over the Picard updates, final
         relative residual)."""
         n = d.n
         self._scratch(n)
@@ -158,7 +158,6 @@ class ImplicitViscosity:
                 it += 1
                 rel = math.sqrt(float(np.sum(r * r))) / bnorm
             total += it
-        # shear rate of the final velocity, for the output
-        self._strain(d, u, rho)
-        stress_from_strain(self._gamma, mu, self._sigma, gamma_dot)
+        # mu and gamma_dot stay those of the last Picard update (the viscosity the step
+        # used); a strain-rate pass on the final velocity would cost one more sweep a step
         return total, rel
