@@ -12,7 +12,9 @@ Numba threads), the same box, lattice, particle count, fixed time step, kernel s
 (2 spacings), rest density, and the same density tolerances: the average density error
 of the pressure solve and the average density change per step of the divergence solve
 are both bounded by ``--eta`` (SPlisHSPlasH's maxError = maxErrorV = 100 eta percent),
-with at least 2 pressure iterations. The time per step is wall-clock over steps 2..n
+with at least 2 pressure iterations; the implicit viscosity solves (the column scenes) stop
+at the same relative CG residual ``--viscosity-tolerance`` (default 0.01, SPlisHSPlasH's
+viscoMaxError default; rheosph's own default is 1e-6). The time per step is wall-clock over steps 2..n
 (the first step, Numba's cache load or SPlisHSPlasH's boundary set-up, is left out and
 reported by ``benchmarks/dam_break.py``); peak RSS is the run's own process.
 
@@ -79,7 +81,7 @@ DEFAULT_UNTIL = {"column": 0.75, "dam": 0.3}
 
 # ----------------------------------------------------------------------------- rheosph child
 
-def rheosph_child(spec: dict, until: float, eta: float) -> dict:
+def rheosph_child(spec: dict, until: float, eta: float, viscosity_tolerance: float) -> dict:
     """Run one rheosph simulation in this process; return its measurements."""
     import numpy as np
 
@@ -87,7 +89,7 @@ def rheosph_child(spec: dict, until: float, eta: float) -> dict:
 
     overrides = list(spec["overrides"]) + [
         "time.mode=fixed", f"time.dt={spec['dt']!r}", f"time.end={until!r}", f"pressure.eta={eta!r}",
-        "pressure.min_iterations=2"]
+        "pressure.min_iterations=2", f"viscosity.tolerance={viscosity_tolerance!r}"]
     sim = Simulation(load_scene(spec["rheosph"], overrides=overrides))
     t0 = time.perf_counter()
     sim.step()
@@ -113,18 +115,18 @@ def rheosph_child(spec: dict, until: float, eta: float) -> dict:
     }
 
 
-def run_rheosph(spec_name: str, until: float, eta: float) -> dict:
-    out = subprocess.run([sys.executable, __file__, "--child", spec_name, "--until", repr(until), "--eta", repr(eta)],
-                         capture_output=True, text=True)
+def run_rheosph(spec_name: str, until: float, eta: float, viscosity_tolerance: float) -> dict:
+    out = subprocess.run([sys.executable, __file__, "--child", spec_name, "--until", repr(until), "--eta", repr(eta),
+                          "--viscosity-tolerance", repr(viscosity_tolerance)], capture_output=True, text=True)
     if out.returncode != 0:
         raise RuntimeError(f"rheosph run {spec_name} failed:\n{out.stderr[-3000:]}")
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
-def run_splash(spec: dict, until: float, eta: float, workdir: Path) -> dict:
+def run_splash(spec: dict, until: float, eta: float, viscosity_tolerance: float, workdir: Path) -> dict:
     (lo, hi), (flo, fhi) = spec["box"], spec["fluid"]
     scene = _splash.scene_json(lo, hi, flo, fhi, spec["spacing"], spec["dt"], 100.0 * eta, 100.0 * eta,
-                               **spec["splash_viscosity"])
+                               visco_max_error=viscosity_tolerance, **spec["splash_viscosity"])
     r = _splash.run_splash(scene, until, workdir)
     if r["n_fluid"] != _splash.lattice_count(flo, fhi, spec["spacing"]):
         raise RuntimeError(f"SPlisHSPlasH made {r['n_fluid']} fluid particles")
@@ -193,11 +195,13 @@ def main(argv=None) -> int:
     ap.add_argument("--repeats", type=int, default=2, help="runs of each code per scene (alternating)")
     ap.add_argument("--until", type=float, help="simulated seconds per run (default: 0.75 column, 0.3 dam)")
     ap.add_argument("--eta", type=float, default=1e-3, help="density tolerance of both codes (relative)")
+    ap.add_argument("--viscosity-tolerance", type=float, default=0.01,
+                    help="relative CG residual of both implicit viscosity solves")
     ap.add_argument("--json", type=Path, help="write every run to this file")
     ap.add_argument("--child", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.child:
-        print(json.dumps(rheosph_child(SCENES[args.child], args.until, args.eta)))
+        print(json.dumps(rheosph_child(SCENES[args.child], args.until, args.eta, args.viscosity_tolerance)))
         return 0
     try:
         _splash.splash_env(_splash.splash_python())
@@ -211,8 +215,9 @@ def main(argv=None) -> int:
             until = args.until or DEFAULT_UNTIL[name.split("-")[0]]
             runs = {"rheosph": [], "SPlisHSPlasH": []}
             for rep in range(args.repeats):
-                runs["rheosph"].append(run_rheosph(name, until, args.eta))
-                runs["SPlisHSPlasH"].append(run_splash(spec, until, args.eta, Path(tmp) / name))
+                runs["rheosph"].append(run_rheosph(name, until, args.eta, args.viscosity_tolerance))
+                runs["SPlisHSPlasH"].append(run_splash(spec, until, args.eta, args.viscosity_tolerance,
+                                                       Path(tmp) / name))
                 print(f"{name} round {rep + 1}: rheosph {runs['rheosph'][-1]['ms_per_step']:.1f} ms/step, "
                       f"SPlisHSPlasH {runs['SPlisHSPlasH'][-1]['ms_per_step']:.1f} ms/step", file=sys.stderr,
                       flush=True)

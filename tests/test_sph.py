@@ -182,3 +182,29 @@ def test_diagonal_of_the_pressure_system():
         expected = rho[row] / alpha[row] if row < nf else diag_b[row - nf]
         # the operators use float32 pair factors (sph.grad_factors), the diagonal float64
         assert np.sum(a * a) == pytest.approx(expected, rel=1e-6)
+
+
+def test_density_from_the_verlet_filter_matches_density_alpha():
+    """within_support (pairs of a list with a skin, kept within h) with density_alpha_walls
+    gives the lists of a search at h, and the density and alpha of density_alpha."""
+    from rheosph.sph import density_alpha_walls, within_support
+
+    rng = np.random.default_rng(7)
+    x = rng.uniform(0, 0.5, (400, 3))
+    xb = rng.uniform(0, 0.5, (120, 3)) - [0, 0, 0.3]
+    psi = rng.uniform(0.5, 1.5, 120)
+    h = 0.1
+    d = make(x, xb, h=h, m=0.4, psi=psi)
+    grid = Grid.build(np.concatenate([x, xb]).min(0) - 0.2, np.concatenate([x, xb]).max(0) + 0.2, 1.3 * h)
+    wide = query(x, x, bin_points(x, grid), grid, 1.3 * h)
+    assert wide.idx.size > 1.5 * d.ff_idx.size
+    start, idx, f, rho, gsum = within_support(x, wide.start, wide.idx, 0.4, h, W, dW, grid.period)
+    np.testing.assert_array_equal(start, d.ff_start)
+    for i in range(0, 400, 23):
+        assert sorted(idx[start[i]:start[i + 1]]) == sorted(d.ff_idx[d.ff_start[i]:d.ff_start[i + 1]])
+    alpha = np.zeros(400)
+    density_alpha_walls(x, xb, d.fb_start, d.fb_idx, psi, h, W, dW, grid.period, 0.4, gsum, rho, alpha)
+    rho_ref, alpha_ref = np.zeros(400), np.zeros(400)
+    density_alpha(d.x, d.xb, *d.fluid_lists, d.m, d.psi_b, d.h, W, dW, d.period, rho_ref, alpha_ref)
+    np.testing.assert_allclose(rho, rho_ref, rtol=1e-12)
+    np.testing.assert_allclose(alpha, alpha_ref, rtol=1e-10)

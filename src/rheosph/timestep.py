@@ -13,7 +13,7 @@ import numpy as np
 from .diagnostics import StepStats, check_particles, kinetic_energy
 from .errors import SimulationError
 from .neighbors import Grid, NeighborList, active_transpose, bin_points, max_relative_displacement, morton_order, query
-from .sph import Discretisation, density_alpha, within_support
+from .sph import Discretisation, density_alpha_walls, within_support
 
 
 class NeighborSearch:
@@ -65,10 +65,10 @@ class NeighborSearch:
     def update(self, x: np.ndarray):
         """Neighbour lists for fluid positions ``x`` [m].
 
-        Returns ``(ff, fb, bf, active, ff_f)``: fluid-fluid lists (pairs within h);
-        fluid-boundary lists whose indices count within ``active``, the boundary particles
-        with a fluid neighbour; the fluid neighbours of each active boundary particle; and
-        the gradient factors of the ff pairs (None when ``skin = 0``).
+        Returns ``(ff, fb, bf, active)``: fluid-fluid Verlet lists (pairs within h + skin;
+        ``sph.within_support`` keeps those within h); fluid-boundary lists (pairs within h)
+        whose indices count within ``active``, the boundary particles with a fluid
+        neighbour; and the fluid neighbours of each active boundary particle.
         """
         if self._stale(x):
             self._verlet = None  # drop the old lists before the new ones are made (peak memory)
@@ -77,16 +77,10 @@ class NeighborSearch:
             self._pairs["ff"] = self._verlet.idx.shape[0]
             self._x_ref = x.astype(np.float32)  # the displacement test needs no more
             self.searches += 1
-        if self.skin > 0.0:
-            start, idx, ff_f = within_support(x, self._verlet.start, self._verlet.idx, self.h, self.kernel,
-                                              self.grid.period)
-            ff = NeighborList(start, idx)
-        else:
-            ff, ff_f = self._verlet, None
         fb = query(x, self.xb, self.boundary_cells, self.grid, self.h, capacity=self._capacity("fb"))
         self._pairs["fb"] = fb.idx.shape[0]
         active, fb, bf = active_transpose(fb, self.xb.shape[0])
-        return ff, fb, bf, active, ff_f
+        return self._verlet, fb, bf, active
 
     def _capacity(self, kind: str) -> int:
         last = self._pairs[kind]
@@ -140,16 +134,26 @@ class Stepper:
         self.lo, self.hi, self.periodic = domain
         self.period = search.grid.period
         self.sort_every = int(sort_every)
-        self._alpha = np.zeros(0)
+        self.alpha = np.zeros(0)  #: alpha_i of the last step (Eq. 21) [m^5/kg]
         self.confine = confine
         self.max_density_error = float(max_density_error)
 
     def discretise(self, state) -> Discretisation:
-        """Neighbour lists for the current positions, bundled for the operators."""
-        ff, fb, bf, active, ff_f = self.search.update(state.x)
+        """Neighbour lists for the current positions, bundled for the operators; also writes
+        the summation density ``state.rho`` and ``self.alpha`` (paper Eq. 6 and 21), computed
+        in the same pass as the fluid-fluid pairs within the support."""
+        verlet, fb, bf, active = self.search.update(state.x)
+        start, idx, ff_f, rho, gsum = within_support(state.x, verlet.start, verlet.idx, self.m, self.h, self.W,
+                                                     self.dW, self.period)
         b = self.boundary
-        return Discretisation.build(state.x, b.x[active], ff, fb, bf, self.m, b.psi[active], b.volume[active],
-                                    self.h, self.dW, self.period, active, ff_f)
+        d = Discretisation.build(state.x, b.x[active], NeighborList(start, idx), fb, bf, self.m, b.psi[active],
+                                 b.volume[active], self.h, self.dW, self.period, active, ff_f)
+        if self.alpha.shape[0] != state.n:
+            self.alpha = np.zeros(state.n)
+        density_alpha_walls(d.x, d.xb, d.fb_start, d.fb_idx, d.psi_b, d.h, self.W, self.dW, d.period, d.m, gsum,
+                            rho, self.alpha)
+        state.rho[:] = rho
+        return d
 
     def step(self, state, dt: float, index: int, t: float) -> StepStats:
         """Advance ``state`` in place from time t to t + dt [s]; return the step's statistics."""
@@ -166,16 +170,13 @@ class Stepper:
         w1 = time.perf_counter()
         timings["neighbors"] = w1 - w0
 
-        # --- density (Eq. 6) and the factor alpha_i (Eq. 21), precomputed once per step
-        if self._alpha.shape[0] != state.n:
-            self._alpha = np.zeros(state.n)
-        density_alpha(d.x, d.xb, *d.fluid_lists, d.m, d.psi_b, d.h, d.W, d.dW, d.period, state.rho, self._alpha)
+        # --- density (Eq. 6) and the factor alpha_i (Eq. 21): computed with the lists above
         excess = (float(state.rho.max()) - self.rho0) / self.rho0 if state.n else 0.0
         if not excess <= self.max_density_error:  # also catches NaN
             raise SimulationError(index, t, f"density {100 * excess:.3g} % above rest density (bound "
                                   f"{100 * self.max_density_error:.3g} %, pressure.max_density_error): "
                                   "the solver is unstable at this time step")
-        self.pressure.prepare(d, state.rho, self._alpha, self.rho0)
+        self.pressure.prepare(d, state.rho, self.alpha, self.rho0)
         w2 = time.perf_counter()
         timings["density"] = w2 - w1
 

@@ -136,6 +136,7 @@ class PressureProjection:
         self._warm_div = np.zeros(0)  # divergence solve
         self._n = -1
         self._cap = 0
+        self._active = self._kept = np.zeros(0, dtype=np.int64)
 
     def permute(self, order):
         """Follow a re-sort of the fluid particles (new[k] = old[order[k]])."""
@@ -158,6 +159,7 @@ class PressureProjection:
                 self._warm, self._warm_div = np.zeros(nf), np.zeros(nf)
             self._n = nf
         self._m = ntot
+        self._kept = self._active  # the walls whose stored values may be non-zero
         self._active = d.boundary_index()
         rho_all, inv_diag, diag_b = self._rho[:ntot], self._inv_diag[:ntot], self._diag_b[:nb]
         rho_all[:nf] = rho
@@ -175,7 +177,7 @@ class PressureProjection:
         """Write the wall particles' pressure p_b = pi_b rho_b^2 [Pa] of the last solve into ``out``
         (0 for wall particles that took no part)."""
         nf, ntot = self._n, self._m
-        out[:] = 0.0
+        out[self._kept] = 0.0
         out[self._active] = (self.pi_wall[self._active] + self._pi_div[nf:ntot]) * self._rho[nf:ntot] ** 2
 
     def _accel(self, d, pi):
@@ -196,10 +198,14 @@ class PressureProjection:
         _accumulate(pi[:0], pi[:0], v, dt, self._accel(d, pi))
 
     def _keep(self, d, pi, fluid, wall):
+        """Store the solve's stiffness: per fluid particle (warm start only) and per wall
+        particle; only the walls active in the last or this step are touched."""
         nf = d.n
         if self.warm_start:
             fluid[:] = pi[:nf]
-        wall[:] = 0.0
+        elif wall is not self.pi_wall:
+            return  # the divergence solve's wall stiffness serves only the warm start
+        wall[self._kept] = 0.0
         wall[self._active] = pi[nf:]
 
     def _iterate(self, d, v, rho, density, dt, rho0, pi, eta, min_iterations):

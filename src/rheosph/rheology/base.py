@@ -31,9 +31,9 @@ from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
 import numpy as np
-from numba import njit, types
+from numba import njit, prange, types
 
-from rheosph._numba import SERIAL
+from rheosph._numba import PARALLEL, SERIAL
 
 __all__ = [
     "MU_SIGNATURE",
@@ -52,7 +52,7 @@ MU_FUNCTION_TYPE = types.FunctionType(MU_SIGNATURE)
 _F64_1D = types.Array(types.float64, 1, "C")
 
 
-@njit(types.void(MU_FUNCTION_TYPE, _F64_1D, _F64_1D, _F64_1D), **SERIAL)
+@njit(types.void(MU_FUNCTION_TYPE, _F64_1D, _F64_1D, _F64_1D), **PARALLEL)
 def _evaluate(fn, gamma_dot, params, out):
     """Apply a device twin element-wise: ``out[i] = fn(gamma_dot[i], params)``.
 
@@ -67,7 +67,7 @@ def _evaluate(fn, gamma_dot, params, out):
     out : float64[::1]
         Output, same length as ``gamma_dot``.
     """
-    for i in range(gamma_dot.size):
+    for i in prange(gamma_dot.size):
         out[i] = fn(gamma_dot[i], params)
 
 

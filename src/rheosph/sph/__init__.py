@@ -15,6 +15,7 @@ periodic axes), ``v_ij = v_i - v_j``, ``gradW_ij = grad_i W(x_ij) = dW(r) x_ij /
 from .context import Discretisation
 from .operators import (
     density_alpha,
+    density_alpha_walls,
     grad_factors,
     laplacian_viscous_accel,
     pair_offset,
@@ -28,6 +29,7 @@ from .wall_pressure import divergence_all, pressure_accel_walls, wall_density, w
 __all__ = [
     "Discretisation",
     "density_alpha",
+    "density_alpha_walls",
     "grad_factors",
     "divergence_all",
     "laplacian_viscous_accel",

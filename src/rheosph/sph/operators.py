@@ -54,7 +54,7 @@ def _pair_factors(xq, start, idx, xs, h, dW, period, out):
 
 
 @njit(**PARALLEL)
-def _within_support(x, start, idx, h, dW, period):
+def _within_support(x, start, idx, m, h, W, dW, period, rho, gsum):
     n = x.shape[0]
     h2 = h * h
     counts = np.empty(n + 1, dtype=np.int64)
@@ -71,25 +71,72 @@ def _within_support(x, start, idx, h, dW, period):
     out_f = np.empty(out_start[n], dtype=np.float32)
     for i in prange(n):
         q = out_start[i]
+        r_i = 0.0
+        gx = 0.0
+        gy = 0.0
+        gz = 0.0
+        sq = 0.0
         for s in range(start[i], start[i + 1]):
             j = idx[s]
             dx, dy, dz = pair_offset(x[i, 0], x[i, 1], x[i, 2], x, j, period)
             r2 = dx * dx + dy * dy + dz * dz
             if r2 < h2:
+                r = math.sqrt(r2)
+                f = _grad_factor(r, h, dW)
                 out_idx[q] = j
-                out_f[q] = _grad_factor(math.sqrt(r2), h, dW)
+                out_f[q] = f
                 q += 1
+                r_i += m * kernel_value(W, r, h)
+                mf = m * f
+                gx += mf * dx
+                gy += mf * dy
+                gz += mf * dz
+                sq += mf * mf * r2
+        rho[i] = r_i
+        gsum[i, 0] = gx
+        gsum[i, 1] = gy
+        gsum[i, 2] = gz
+        gsum[i, 3] = sq
     return out_start, out_idx, out_f
 
 
-def within_support(x, start, idx, h, dW, period):
+def within_support(x, start, idx, m, h, W, dW, period):
     """Keep the pairs of the CSR lists ``(start, idx)`` (fluid-fluid, e.g. Verlet lists with
-    a skin) that lie within the support ``h`` [m] now, with their gradient factors.
+    a skin) that lie within the support ``h`` [m] now, with their gradient factors, and the
+    fluid part of the density in the same pass.
 
-    Returns ``(start, idx, factors)``: the exact lists and dW(r)/r [1/m^5] (float32) of each
-    kept pair, as ``grad_factors`` would compute them.
+    Returns ``(start, idx, factors, rho, gsum)``: the exact lists; dW(r)/r [1/m^5] (float32)
+    of each kept pair, as ``grad_factors`` would compute them; rho_i = sum_j m W_ij
+    [kg/m^3]; and (N,4) sums (sum_j m gradW_ij, sum_j |m gradW_ij|^2) that
+    ``density_alpha_walls`` completes into rho_i and alpha_i with the wall terms.
     """
-    return _within_support(x, start, idx, float(h), dW, period)
+    n = x.shape[0]
+    rho = np.empty(n)
+    gsum = np.empty((n, 4))
+    start, idx, f = _within_support(x, start, idx, float(m), float(h), W, dW, period, rho, gsum)
+    return start, idx, f, rho, gsum
+
+
+@njit(**PARALLEL)
+def density_alpha_walls(x, xb, fb_start, fb_idx, psi_b, h, W, dW, period, m, gsum, rho, alpha):
+    """Add the wall terms to the fluid part of the density from ``within_support`` and compute
+    alpha_i: together the same as ``density_alpha`` (``rho`` is completed in place)."""
+    for i in prange(x.shape[0]):
+        r_i = rho[i]
+        gx = gsum[i, 0]
+        gy = gsum[i, 1]
+        gz = gsum[i, 2]
+        for s in range(fb_start[i], fb_start[i + 1]):
+            b = fb_idx[s]
+            dx, dy, dz, r = pair_vector(x, i, xb, b, period)
+            r_i += psi_b[b] * kernel_value(W, r, h)
+            f = psi_b[b] * _grad_factor(r, h, dW)
+            gx += f * dx
+            gy += f * dy
+            gz += f * dz
+        rho[i] = r_i
+        den = gx * gx + gy * gy + gz * gz + gsum[i, 3]
+        alpha[i] = r_i / den if den > 1e-9 * (m / (h * h * h * h)) ** 2 else 0.0
 
 
 def grad_factors(x, xb, ff_start, ff_idx, fb_start, fb_idx, bf_start, bf_idx, h, dW, period):

@@ -40,7 +40,6 @@ from numba import njit, prange
 
 from .._numba import PARALLEL
 from ..sph import laplacian_viscous_accel, pair_offset, strain_rate
-from .explicit import stress_from_strain
 
 
 @njit(**PARALLEL)
@@ -64,6 +63,57 @@ def _jacobi_diagonal(x, rho, mu, xb, ff_start, ff_idx, ff_f, fb_start, fb_idx, f
             r2 = dx * dx + dy * dy + dz * dz
             acc -= wall * 4.0 * vol_b[b] * mu[i] / rho[i] * fb_f[s] * r2 / (r2 + eps2)
         out[i] = 1.0 + dt * acc
+
+
+@njit(**PARALLEL)
+def _cg_start(b, u, acc, dt, diag, r, p):
+    """r = b - A u with A u = u - dt acc; p = r / diag. Returns (r . p, r . r)."""
+    rz = 0.0
+    rr = 0.0
+    for i in prange(u.shape[0]):
+        inv = 1.0 / diag[i]
+        for c in range(3):
+            ri = b[i, c] - (u[i, c] - dt * acc[i, c])
+            r[i, c] = ri
+            p[i, c] = ri * inv
+            rz += ri * ri * inv
+            rr += ri * ri
+    return rz, rr
+
+
+@njit(**PARALLEL)
+def _cg_curvature(p, acc, dt):
+    """p . A p with A p = p - dt acc."""
+    total = 0.0
+    for i in prange(p.shape[0]):
+        for c in range(3):
+            total += p[i, c] * (p[i, c] - dt * acc[i, c])
+    return total
+
+
+@njit(**PARALLEL)
+def _cg_advance(u, r, p, acc, dt, diag, step):
+    """u += step p, r -= step A p. Returns (r . z, r . r) with z = r / diag."""
+    rz = 0.0
+    rr = 0.0
+    for i in prange(u.shape[0]):
+        inv = 1.0 / diag[i]
+        for c in range(3):
+            u[i, c] += step * p[i, c]
+            ri = r[i, c] - step * (p[i, c] - dt * acc[i, c])
+            r[i, c] = ri
+            rz += ri * ri * inv
+            rr += ri * ri
+    return rz, rr
+
+
+@njit(**PARALLEL)
+def _cg_direction(p, r, diag, beta):
+    """p = r / diag + beta p."""
+    for i in prange(p.shape[0]):
+        inv = 1.0 / diag[i]
+        for c in range(3):
+            p[i, c] = r[i, c] * inv + beta * p[i, c]
 
 
 class ImplicitViscosity:
@@ -97,26 +147,28 @@ class ImplicitViscosity:
 
     def _scratch(self, n):
         if n != self._n:
-            self._gamma = np.zeros((n, 6))
-            self._sigma = np.zeros((0, 6))  # the shear rate is wanted, not the stress
+            self._gamma = np.zeros((n, 1))  # the shear rate is wanted, not the tensor
             self._acc = np.zeros((n, 3))
             self._diag = np.zeros(n)
+            self._b = np.zeros((n, 3))
+            self._r = np.zeros((n, 3))
+            self._p = np.zeros((n, 3))
             self._n = n
 
     def _strain(self, d, u, rho):
         strain_rate(d.x, u, rho, d.xb, *d.fluid_factor_lists, d.m, d.vol_b, self.wall, d.period, self._gamma)
 
-    def _matvec(self, d, u, rho, mu, dt):
-        """A u = u - dt a_mu(u), (N,3), with the pair form of the viscous acceleration."""
+    def _viscous_accel(self, d, u, rho, mu):
+        """a_mu(u) into ``self._acc``: the pair form of the viscous acceleration; A u = u - dt a_mu(u)."""
         laplacian_viscous_accel(d.x, u, rho, mu, d.xb, *d.fluid_factor_lists, d.m, d.psi_b, self.wall, d.h,
                                 d.period, self._acc)
-        return u - dt * self._acc
+        return self._acc
 
     def update_viscosity(self, d, u, rho, mu, gamma_dot):
         """mu = factor * model(gamma_dot(u)) [Pa s] and gamma_dot [1/s], in place."""
         self._scratch(d.n)
         self._strain(d, u, rho)
-        stress_from_strain(self._gamma, mu, self._sigma, gamma_dot)
+        gamma_dot[:] = self._gamma[:, 0]
         mu[:] = self.dynamic_factor * self.model.viscosity(gamma_dot)
 
     def apply(self, d, v, rho, mu, gamma_dot, dt):
@@ -125,38 +177,30 @@ class ImplicitViscosity:
         relative residual)."""
         n = d.n
         self._scratch(n)
-        b = v.copy()
+        b, r, p = self._b, self._r, self._p
+        b[:] = v
         u = v
         total = 0
         rel = 0.0
-        bnorm = math.sqrt(float(np.sum(b * b)))
+        bnorm = math.sqrt(float(np.einsum("ij,ij->", b, b)))
         for _ in range(self.nonlinear_iterations):
             self.update_viscosity(d, u, rho, mu, gamma_dot)
             if bnorm == 0.0 or not np.any(mu):
                 break
             _jacobi_diagonal(d.x, rho, mu, d.xb, *d.fluid_factor_lists, d.m, d.vol_b, self.wall, d.h, d.period, dt,
                              self._diag)
-            inv = (1.0 / self._diag)[:, None]
-            r = b - self._matvec(d, u, rho, mu, dt)
-            z = r * inv
-            p = z.copy()
-            rz = float(np.sum(r * z))
+            rz, rr = _cg_start(b, u, self._viscous_accel(d, u, rho, mu), dt, self._diag, r, p)
             it = 0
-            rel = math.sqrt(float(np.sum(r * r))) / bnorm
+            rel = math.sqrt(rr) / bnorm
             while rel > self.tolerance and it < self.max_iterations:
-                Ap = self._matvec(d, p, rho, mu, dt)
-                pAp = float(np.sum(p * Ap))
+                pAp = _cg_curvature(p, self._viscous_accel(d, p, rho, mu), dt)
                 if pAp <= 0.0:
                     break
-                step = rz / pAp
-                u += step * p
-                r -= step * Ap
-                z = r * inv
-                rz_new = float(np.sum(r * z))
-                p = z + (rz_new / rz) * p
+                rz_new, rr = _cg_advance(u, r, p, self._acc, dt, self._diag, rz / pAp)
+                _cg_direction(p, r, self._diag, rz_new / rz)
                 rz = rz_new
                 it += 1
-                rel = math.sqrt(float(np.sum(r * r))) / bnorm
+                rel = math.sqrt(rr) / bnorm
             total += it
         # mu and gamma_dot stay those of the last Picard update (the viscosity the step
         # used); a strain-rate pass on the final velocity would cost one more sweep a step
