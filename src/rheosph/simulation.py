@@ -73,8 +73,12 @@ class Simulation:
             if scene.domain is not None else (False, False, False)
         self.domain = (np.asarray(init.domain_min, float), np.asarray(init.domain_max, float), periodic)
         skin = float(scene.neighbors.skin) * self.h
-        grid = Grid.build(self.domain[0], self.domain[1], self.h + skin, periodic)
-        search = NeighborSearch(grid, init.boundary_x, self.h, kid, skin)
+        grid = Grid.build(self.domain[0], self.domain[1], self.h, periodic)
+        try:
+            grid_skin = Grid.build(self.domain[0], self.domain[1], self.h + skin, periodic) if skin > 0.0 else grid
+        except ValueError:  # a periodic axis too short for cells of h + skin: no Verlet lists
+            skin, grid_skin = 0.0, grid
+        search = NeighborSearch(grid_skin, init.boundary_x, self.h, kid, skin, grid_exact=grid)
         bb = search.boundary_self()
         vol = boundary_volumes(search.xb, bb, self.h, kid, grid.period)
         # Box walls continue the fluid lattice with enough layers to fill the kernel support, so

@@ -19,68 +19,100 @@ from .sph import Discretisation, density_alpha_walls, within_support
 class NeighborSearch:
     """Fluid-fluid and fluid-boundary neighbour lists on a fixed grid.
 
-    Static boundary particles are binned once. The fluid-fluid pairs come from Verlet lists:
-    a cell search for pairs within ``h + skin``, kept while no two particles can have moved
-    ``skin`` closer to each other (twice ``max_relative_displacement`` below ``skin``); each
-    step then only keeps the pairs within ``h`` and computes their gradient factors
-    (``sph.within_support``). ``skin = 0`` searches the cells every step. Only the boundary
+    Static boundary particles are binned once. The fluid-fluid pairs come from Verlet lists
+    when they pay: a cell search for pairs within ``h + skin``, kept while no two particles
+    can have moved ``skin`` closer to each other (twice ``max_relative_displacement`` below
+    ``skin``); each step then only keeps the pairs within ``h`` and computes their gradient
+    factors (``sph.within_support``). When the last step's relative displacement says lists
+    would last fewer than ``min_lifetime`` steps (a violent flow), the cells are searched
+    for pairs within ``h`` instead, on a grid of cells of ``h``: a search with a skin costs
+    more than one without, and it would be repeated every step anyway. Only the boundary
     particles within reach of the fluid ("active") take part in a step: their fluid
     neighbours come from transposing the fluid-boundary lists (searched every step), so walls
     far from the fluid (most of a large container) cost nothing per step.
 
     Parameters
     ----------
-    grid : Grid, with cells of at least ``h + skin``
+    grid : Grid with cells of at least ``h + skin`` (Verlet searches)
     xb : (Nb,3) boundary positions [m]
     h : support radius [m]
     kernel : kernel id (``rheosph.kernels.kernel_id``), for the gradient factors
-    skin : Verlet skin [m]
+    skin : Verlet skin [m] (0: a search at h every step)
+    grid_exact : Grid with cells of at least ``h`` (searches without skin); default ``grid``
+    min_lifetime : steps the Verlet lists must be expected to last to be used
     """
 
-    def __init__(self, grid: Grid, xb: np.ndarray, h: float, kernel: int = 0, skin: float = 0.0):
+    def __init__(self, grid: Grid, xb: np.ndarray, h: float, kernel: int = 0, skin: float = 0.0,
+                 grid_exact: Grid = None, min_lifetime: float = 3.0):
         self.grid = grid
+        self.grid_exact = grid if grid_exact is None else grid_exact
         self.h = float(h)
         self.kernel = int(kernel)
         self.skin = float(skin)
+        self.min_lifetime = float(min_lifetime)
         self.xb = np.ascontiguousarray(xb, dtype=np.float64).reshape(-1, 3)
-        self.boundary_cells = bin_points(self.xb, grid)
+        self.boundary_cells = bin_points(self.xb, self.grid_exact)
         self._pairs = {"ff": 0, "fb": 0}  # last pair counts: the next query's capacity
-        self._verlet = None
+        self._verlet = None  # (lists, skin they were searched with)
         self._x_ref = None
+        self._x_prev = None
+        self._plan = None
         self.searches = 0  #: cell searches of the fluid-fluid pairs so far
 
     def boundary_self(self):
         """Boundary-boundary lists (self included), for the boundary volumes."""
-        return query(self.xb, self.xb, self.boundary_cells, self.grid, self.h)
+        return query(self.xb, self.xb, self.boundary_cells, self.grid_exact, self.h)
 
     def invalidate(self):
         """Forget the Verlet lists (the particles were re-sorted)."""
         self._verlet = None
+        self._x_prev = None
+        self._plan = None
 
-    def _stale(self, x) -> bool:
-        if self._verlet is None or self.skin <= 0.0 or self._x_ref.shape != x.shape:
-            return True
-        return 2.0 * max_relative_displacement(x, self._x_ref) >= self.skin
+    def stale(self, x) -> bool:
+        """Whether the next ``update`` will search the cells."""
+        if self._plan is None:
+            self._plan = self._decide(x)
+        return self._plan[0]
+
+    def _decide(self, x):
+        """(search?, skin to search with) for positions ``x``."""
+        use_skin = self.skin
+        if self.skin > 0.0 and self._x_prev is not None and self._x_prev.shape == x.shape:
+            step = max_relative_displacement(x, self._x_prev)
+            if step > 0.0 and self.skin / (2.0 * step) < self.min_lifetime:
+                use_skin = 0.0
+        if self._verlet is None or self._verlet[1] <= 0.0 or self._x_ref.shape != x.shape:
+            return True, use_skin
+        return 2.0 * max_relative_displacement(x, self._x_ref) >= self._verlet[1], use_skin
 
     def update(self, x: np.ndarray):
         """Neighbour lists for fluid positions ``x`` [m].
 
-        Returns ``(ff, fb, bf, active)``: fluid-fluid Verlet lists (pairs within h + skin;
-        ``sph.within_support`` keeps those within h); fluid-boundary lists (pairs within h)
-        whose indices count within ``active``, the boundary particles with a fluid
-        neighbour; and the fluid neighbours of each active boundary particle.
+        Returns ``(ff, fb, bf, active)``: fluid-fluid lists of the pairs within h, or Verlet
+        lists of the pairs within h + skin (``sph.within_support`` keeps those within h);
+        fluid-boundary lists (pairs within h) whose indices count within ``active``, the
+        boundary particles with a fluid neighbour; and the fluid neighbours of each active
+        boundary particle.
         """
-        if self._stale(x):
+        search, skin = self._plan if self._plan is not None else self._decide(x)
+        self._plan = None
+        if search:
             self._verlet = None  # drop the old lists before the new ones are made (peak memory)
-            cells = bin_points(x, self.grid)
-            self._verlet = query(x, x, cells, self.grid, self.h + self.skin, capacity=self._capacity("ff"))
-            self._pairs["ff"] = self._verlet.idx.shape[0]
+            grid = self.grid if skin > 0.0 else self.grid_exact
+            lists = query(x, x, bin_points(x, grid), grid, self.h + skin, capacity=self._capacity("ff"))
+            self._pairs["ff"] = lists.idx.shape[0]
+            self._verlet = (lists, skin)
             self._x_ref = x.astype(np.float32)  # the displacement test needs no more
             self.searches += 1
-        fb = query(x, self.xb, self.boundary_cells, self.grid, self.h, capacity=self._capacity("fb"))
+        if self.skin > 0.0:
+            if self._x_prev is None or self._x_prev.shape != x.shape:
+                self._x_prev = np.empty(x.shape, dtype=np.float32)
+            self._x_prev[:] = x
+        fb = query(x, self.xb, self.boundary_cells, self.grid_exact, self.h, capacity=self._capacity("fb"))
         self._pairs["fb"] = fb.idx.shape[0]
         active, fb, bf = active_transpose(fb, self.xb.shape[0])
-        return self._verlet, fb, bf, active
+        return self._verlet[0], fb, bf, active
 
     def _capacity(self, kind: str) -> int:
         last = self._pairs[kind]
@@ -115,7 +147,8 @@ class Stepper:
         and, when its ``divergence`` is set, ``solve_divergence(d, v, dt, rho0)``
     viscosity : viscosity solver with ``apply(d, v, rho, mu, gamma_dot, dt)``
     domain : (lo, hi, periodic) for the failure checks
-    sort_every : int, steps between Z-order re-sorts (0 = never)
+    sort_every : int, least number of steps between Z-order re-sorts (0 = never); a re-sort
+        waits for a step that searches the cells anyway
     confine : callable ``confine(x, v) -> int`` applied after the position update, or None
     max_density_error : float, relative summation-density excess that fails the step
     """
@@ -135,6 +168,7 @@ class Stepper:
         self.period = search.grid.period
         self.sort_every = int(sort_every)
         self.alpha = np.zeros(0)  #: alpha_i of the last step (Eq. 21) [m^5/kg]
+        self._sorted_at = -(10**9)
         self.confine = confine
         self.max_density_error = float(max_density_error)
 
@@ -160,12 +194,14 @@ class Stepper:
         w0 = time.perf_counter()
         timings = {}
 
-        # --- neighbourhoods (compact hashing), with a Z-order re-sort every few steps
-        if self.sort_every and index % self.sort_every == 0:
+        # --- neighbourhoods (compact hashing), with a Z-order re-sort at most every sort_every
+        # steps, when the cells are searched anyway (a re-sort invalidates the Verlet lists)
+        if self.sort_every and index - self._sorted_at >= self.sort_every and self.search.stale(state.x):
             order = self.search.sort_order(state.x)
             state.permute(order)
             self.pressure.permute(order)
             self.search.invalidate()
+            self._sorted_at = index
         d = self.discretise(state)
         w1 = time.perf_counter()
         timings["neighbors"] = w1 - w0
@@ -189,7 +225,7 @@ class Stepper:
         state.v += dt * self.accel
 
         # --- pressure projection (Algorithm 1): v* -> v**
-        proj = self.pressure.solve(d, state.rho, state.v, state.p, dt, self.rho0)
+        proj = self.pressure.solve(d, state.rho, state.v, state.p, dt, self.rho0, shift=dt * self.accel)
         self.pressure.wall_pressure(self.boundary.p)
         w3 = time.perf_counter()
         timings["pressure"] = w3 - w2

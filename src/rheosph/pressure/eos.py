@@ -45,7 +45,7 @@ class EquationOfState:
         self._rho_b = np.zeros(d.xb.shape[0])
         wall_density(d.x, d.xb, d.bf_start, d.bf_idx, d.m, d.h, d.W, d.period, self._static_b, self._rho_b)
 
-    def solve(self, d, rho, v, p, dt, rho0) -> ProjectionResult:
+    def solve(self, d, rho, v, p, dt, rho0, shift=None) -> ProjectionResult:
         """Apply the pressure acceleration of the equation of state to ``v``; write ``p`` [Pa]."""
         k = self.stiffness
         np.maximum(k * (rho - rho0), 0.0, out=p)

@@ -48,7 +48,7 @@ import numpy as np
 from numba import njit, prange
 
 from .._numba import PARALLEL
-from ..sph import divergence_all, pressure_accel_walls, wall_density, wall_diagonal
+from ..sph import add_divergence_of_uniform, divergence_all, pressure_accel_walls, wall_density, wall_diagonal
 
 
 @dataclass(frozen=True)
@@ -137,6 +137,7 @@ class PressureProjection:
         self._n = -1
         self._cap = 0
         self._active = self._kept = np.zeros(0, dtype=np.int64)
+        self._divergence_step = False
 
     def permute(self, order):
         """Follow a re-sort of the fluid particles (new[k] = old[order[k]])."""
@@ -208,14 +209,17 @@ class PressureProjection:
         wall[self._kept] = 0.0
         wall[self._active] = pi[nf:]
 
-    def _iterate(self, d, v, rho, density, dt, rho0, pi, eta, min_iterations):
+    def _iterate(self, d, v, rho, density, dt, rho0, pi, eta, min_iterations, known=False):
+        """Jacobi iterations; ``known``: self._drho already holds D v (first evaluation skipped)."""
         nf = d.n
         ntot = self._m
         drho, err, dpi, inv_diag = self._drho[:ntot], self._err[:ntot], self._dpi[:ntot], self._inv_diag[:ntot]
         args = (d.xb, *d.pressure_lists, d.m, d.psi_b, d.period)
         it = 0
         while True:
-            divergence_all(d.x, v, *args, drho[:nf], drho[nf:])
+            if not known:
+                divergence_all(d.x, v, *args, drho[:nf], drho[nf:])
+            known = False
             avg = _stiffness_increment(rho, drho, inv_diag, dt, rho0, nf, density, err, dpi) / max(nf, 1)
             converged = avg <= eta
             if (converged and it >= min_iterations) or it >= self.max_iterations:
@@ -233,17 +237,28 @@ class PressureProjection:
         self._warm_start(d, v, dt, pi, self._warm_div, self._pi_wall_div)
         res = self._iterate(d, v, self._rho[:ntot], False, dt, rho0, pi, self.eta, self.divergence_min_iterations)
         self._keep(d, pi, self._warm_div, self._pi_wall_div)
+        self._divergence_step = True  # self._drho holds D v of the final v
         return res
 
-    def solve(self, d, rho, v, p, dt, rho0) -> ProjectionResult:
+    def solve(self, d, rho, v, p, dt, rho0, shift=None) -> ProjectionResult:
         """Correct the velocities ``v`` (N,3) [m/s] in place so the predicted density stays
         within ``eta`` of ``rho0`` [kg/m^3]; write the fluid pressure ``p`` (N,) [Pa] in place:
-        rho^2 times the stiffness of this solve plus that of this step's divergence solve."""
+        rho^2 times the stiffness of this solve plus that of this step's divergence solve.
+
+        ``shift`` (3,) [m/s]: the uniform velocity change (dt times gravity) applied to ``v``
+        since this step's ``solve_divergence``; the first density prediction is then that
+        solve's last one plus D(shift), which needs the wall pairs only (one sweep less)."""
         nf, ntot = d.n, self._m
         pi = self._pi[:ntot]
         pi[:] = 0.0
+        known = shift is not None and self._divergence_step and not self.warm_start
+        if known:
+            add_divergence_of_uniform(d.x, d.xb, d.fb_start, d.fb_idx, d.fb_f, d.bf_start, d.bf_idx, d.bf_f, d.m,
+                                      d.psi_b, d.period, np.asarray(shift, dtype=np.float64),
+                                      self._drho[:nf], self._drho[nf:ntot])
+        self._divergence_step = False
         self._warm_start(d, v, dt, pi, self._warm, self.pi_wall)
-        res = self._iterate(d, v, self._rho[:ntot], True, dt, rho0, pi, self.eta, self.min_iterations)
+        res = self._iterate(d, v, self._rho[:ntot], True, dt, rho0, pi, self.eta, self.min_iterations, known)
         self._keep(d, pi, self._warm, self.pi_wall)
         # The pressure is the multiplier of the whole step's velocity correction: the
         # divergence solve's share belongs to it too (without it, p in a tank at rest came

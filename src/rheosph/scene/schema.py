@@ -541,7 +541,8 @@ class NeighborConfig(_Model):
     """``[neighbors]``: neighbour search and memory order."""
 
     sort_every: int = _field(
-        16, "Steps between space-filling-curve re-sorts of the particles; 0 = never",
+        16, "Least number of steps between space-filling-curve re-sorts of the particles (a "
+        "re-sort waits for a step that searches the cells anyway); 0 = never",
         unit="1", ge=0)
     skin: float = _field(
         0.1, "Verlet skin as a fraction of the support radius: the cell search runs for pairs "

@@ -24,9 +24,10 @@ from .operators import (
     viscous_accel,
     within_support,
 )
-from .wall_pressure import divergence_all, pressure_accel_walls, wall_density, wall_diagonal
+from .wall_pressure import add_divergence_of_uniform, divergence_all, pressure_accel_walls, wall_density, wall_diagonal
 
 __all__ = [
+    "add_divergence_of_uniform",
     "Discretisation",
     "density_alpha",
     "density_alpha_walls",

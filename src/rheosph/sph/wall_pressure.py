@@ -68,6 +68,30 @@ def divergence_all(x, v, xb, ff_start, ff_idx, ff_f, fb_start, fb_idx, fb_f, bf_
 
 
 @njit(**PARALLEL)
+def add_divergence_of_uniform(x, xb, fb_start, fb_idx, fb_f, bf_start, bf_idx, bf_f, m, psi_b, period, u, out_f,
+                              out_b):
+    """Add D applied to the uniform velocity ``u`` (3,) [m/s] to ``out_f``, ``out_b``.
+
+    The fluid-fluid terms vanish ((u - u) . gradW = 0), so only the fluid-wall pairs count:
+    D(v + u) = D v + D u costs O(wall pairs) when D v is known (a uniform acceleration
+    between two solves, such as gravity)."""
+    for i in prange(x.shape[0]):
+        acc = 0.0
+        for s in range(fb_start[i], fb_start[i + 1]):
+            b = fb_idx[s]
+            dx, dy, dz = pair_offset(x[i, 0], x[i, 1], x[i, 2], xb, b, period)
+            acc += psi_b[b] * fb_f[s] * (u[0] * dx + u[1] * dy + u[2] * dz)
+        out_f[i] += acc
+    for b in prange(xb.shape[0]):
+        acc = 0.0
+        for s in range(bf_start[b], bf_start[b + 1]):
+            j = bf_idx[s]
+            dx, dy, dz = pair_offset(xb[b, 0], xb[b, 1], xb[b, 2], x, j, period)
+            acc -= bf_f[s] * (u[0] * dx + u[1] * dy + u[2] * dz)
+        out_b[b] += m * acc
+
+
+@njit(**PARALLEL)
 def pressure_accel_walls(x, pi_f, pi_b, xb, ff_start, ff_idx, ff_f, fb_start, fb_idx, fb_f, m, psi_b, period,
                          out):
     """a = -D^T pi [m/s^2] (see the module docstring), with the pair factors of ``divergence_all``."""

@@ -66,19 +66,27 @@ def _jacobi_diagonal(x, rho, mu, xb, ff_start, ff_idx, ff_f, fb_start, fb_idx, f
 
 
 @njit(**PARALLEL)
-def _cg_start(b, u, acc, dt, diag, r, p):
-    """r = b - A u with A u = u - dt acc; p = r / diag. Returns (r . p, r . r)."""
-    rz = 0.0
+def _cg_residual(b, u, acc, dt, r):
+    """r = b - A u with A u = u - dt acc. Returns r . r."""
     rr = 0.0
     for i in prange(u.shape[0]):
-        inv = 1.0 / diag[i]
         for c in range(3):
             ri = b[i, c] - (u[i, c] - dt * acc[i, c])
             r[i, c] = ri
-            p[i, c] = ri * inv
-            rz += ri * ri * inv
             rr += ri * ri
-    return rz, rr
+    return rr
+
+
+@njit(**PARALLEL)
+def _cg_precondition(r, diag, p):
+    """p = r / diag. Returns r . p."""
+    rz = 0.0
+    for i in prange(r.shape[0]):
+        inv = 1.0 / diag[i]
+        for c in range(3):
+            p[i, c] = r[i, c] * inv
+            rz += r[i, c] * r[i, c] * inv
+    return rz
 
 
 @njit(**PARALLEL)
@@ -187,11 +195,13 @@ class ImplicitViscosity:
             self.update_viscosity(d, u, rho, mu, gamma_dot)
             if bnorm == 0.0 or not np.any(mu):
                 break
-            _jacobi_diagonal(d.x, rho, mu, d.xb, *d.fluid_factor_lists, d.m, d.vol_b, self.wall, d.h, d.period, dt,
-                             self._diag)
-            rz, rr = _cg_start(b, u, self._viscous_accel(d, u, rho, mu), dt, self._diag, r, p)
+            rr = _cg_residual(b, u, self._viscous_accel(d, u, rho, mu), dt, r)
             it = 0
             rel = math.sqrt(rr) / bnorm
+            if rel > self.tolerance:  # the preconditioner only when there is something to solve
+                _jacobi_diagonal(d.x, rho, mu, d.xb, *d.fluid_factor_lists, d.m, d.vol_b, self.wall, d.h, d.period,
+                                 dt, self._diag)
+                rz = _cg_precondition(r, self._diag, p)
             while rel > self.tolerance and it < self.max_iterations:
                 pAp = _cg_curvature(p, self._viscous_accel(d, p, rho, mu), dt)
                 if pAp <= 0.0:
