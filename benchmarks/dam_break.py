@@ -19,14 +19,19 @@ import sys
 import time
 
 
-def child(n_target: int, steps: int, skip: int) -> dict:
+def child(n_target: int, steps: int, skip: int, dt_per_spacing: float | None = None) -> dict:
+    """One size in this process. ``dt_per_spacing`` [s/m]: a fixed dt = that * spacing
+    instead of the scene's adaptive step."""
     import numpy as np
 
     from rheosph import Simulation, load_scene
 
     per_axis = round(n_target ** (1 / 3))
     spacing = 0.4 / per_axis
-    scene = load_scene("default", overrides=[f"particles.spacing={spacing!r}", "time.end=100"])
+    overrides = [f"particles.spacing={spacing!r}", "time.end=100"]
+    if dt_per_spacing is not None:
+        overrides += ["time.mode=fixed", f"time.dt={round(dt_per_spacing * spacing, 9)!r}"]
+    scene = load_scene("default", overrides=overrides)
     t0 = time.perf_counter()
     sim = Simulation(scene)
     t_init = time.perf_counter() - t0
@@ -53,6 +58,7 @@ def child(n_target: int, steps: int, skip: int) -> dict:
         "ms_per_step": 1e3 * wall / len(st),
         "particle_steps_per_s": n * len(st) / wall,
         "pressure_iterations": float(np.mean([s.pressure_iterations for s in st])),
+        "divergence_iterations": float(np.mean([s.divergence_iterations for s in st])),
         "dt": float(np.mean([s.dt for s in st])),
         "phases_ms": {k: 1e3 * v for k, v in phases.items()},
         "peak_rss_mb": rss / 2**20,

@@ -14,47 +14,22 @@ axes with the linear ideal through the smallest size.
 
 import argparse
 import json
-import resource
 import subprocess
 import sys
-import time
 from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+import dam_break  # noqa: E402
 
 
 def child(k: int, steps: int, skip: int) -> dict:
-    import numpy as np
-
-    from rheosph import Simulation, load_scene
-
-    s = 0.4 / k
-    scene = load_scene("default", overrides=[f"particles.spacing={s!r}", "time.mode=fixed",
-                                             f"time.dt={round(s / 10.0, 9)!r}", "time.end=100"])
-    t0 = time.perf_counter()
-    sim = Simulation(scene)
-    t_init = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    sim.step()
-    t_first = time.perf_counter() - t0
-    for _ in range(skip):
-        sim.step()
-    first = len(sim.stats)
-    t0 = time.perf_counter()
-    for _ in range(steps):
-        sim.step()
-    wall = time.perf_counter() - t0
-    st = sim.stats[first:]
-    n = sim.particles.n
-    p_it = float(np.mean([x.pressure_iterations for x in st]))
-    d_it = float(np.mean([x.divergence_iterations for x in st]))
-    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
-    ms = 1e3 * wall / len(st)
-    return {
-        "k": k, "fluid": n, "walls": sim.boundary.n, "init_s": t_init, "first_step_s": t_first,
-        "ms_per_step": ms, "ns_per_particle_step": 1e6 * ms / n,
-        "pressure_iterations": p_it, "divergence_iterations": d_it,
-        "phases_ms": {ph: 1e3 * float(np.mean([x.timings.get(ph, 0.0) for x in st])) for ph in st[0].timings},
-        "peak_rss_mb": rss / 2**20, "bytes_per_particle": rss / n,
-    }
+    """``dam_break.child`` at k^3 particles with dt = spacing / (10 m/s)."""
+    r = dam_break.child(k ** 3, steps, skip, dt_per_spacing=0.1)
+    r["k"] = k
+    r["walls"] = r.pop("boundary")
+    r["ns_per_particle_step"] = 1e6 * r["ms_per_step"] / r["fluid"]
+    return r
 
 
 def plot(rows, path: Path) -> None:

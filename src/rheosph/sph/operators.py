@@ -167,7 +167,6 @@ def _grad_factor(r, h, dW):
     return kernel_derivative(dW, r, h) / r
 
 
-@njit(**PARALLEL)
 def density_alpha(x, xb, ff_start, ff_idx, fb_start, fb_idx, m, psi_b, h, W, dW, period, rho, alpha):
     r"""Summation density (paper Eq. 6, Akinci boundary) and the factor alpha_i (Eq. 21).
 
@@ -180,35 +179,14 @@ def density_alpha(x, xb, ff_start, ff_idx, fb_start, fb_idx, m, psi_b, h, W, dW,
     The denominator is the diagonal of the pressure system D D^T (see
     ``rheosph.sph.wall_pressure``) for a fluid row. ``rho`` [kg/m^3] and ``alpha``
     [m^5/kg] are written in place; alpha is 0 for a particle with no neighbours.
+
+    The step computes the same in two parts, ``within_support`` (the fluid pairs, together
+    with the pair factors) and ``density_alpha_walls``; this is their composition for given
+    fluid-fluid lists.
     """
-    n = x.shape[0]
-    for i in prange(n):
-        r_i = 0.0
-        gx = 0.0
-        gy = 0.0
-        gz = 0.0
-        sq = 0.0
-        for s in range(ff_start[i], ff_start[i + 1]):
-            j = ff_idx[s]
-            dx, dy, dz, r = pair_vector(x, i, x, j, period)
-            r_i += m * kernel_value(W, r, h)
-            f = m * _grad_factor(r, h, dW)
-            gx += f * dx
-            gy += f * dy
-            gz += f * dz
-            sq += f * f * r * r
-        for s in range(fb_start[i], fb_start[i + 1]):
-            b = fb_idx[s]
-            dx, dy, dz, r = pair_vector(x, i, xb, b, period)
-            r_i += psi_b[b] * kernel_value(W, r, h)
-            f = psi_b[b] * _grad_factor(r, h, dW)
-            gx += f * dx
-            gy += f * dy
-            gz += f * dz
-        rho[i] = r_i
-        den = gx * gx + gy * gy + gz * gz + sq
-        # a particle with (almost) no neighbours gets no pressure correction
-        alpha[i] = r_i / den if den > 1e-9 * (m / (h * h * h * h)) ** 2 else 0.0
+    _, _, _, rho_ff, gsum = within_support(x, ff_start, ff_idx, m, h, W, dW, period)
+    rho[:] = rho_ff
+    density_alpha_walls(x, xb, fb_start, fb_idx, psi_b, h, W, dW, period, m, gsum, rho, alpha)
 
 
 @njit(**PARALLEL)
