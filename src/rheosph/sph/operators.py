@@ -16,21 +16,6 @@ from ..kernels import kernel_derivative, kernel_value
 
 
 @njit(**DEVICE)
-def pair_vector(x, i, y, j, period):
-    """Return (dx, dy, dz, r) of x_i - y_j with the minimum image on periodic axes."""
-    dx = x[i, 0] - y[j, 0]
-    dy = x[i, 1] - y[j, 1]
-    dz = x[i, 2] - y[j, 2]
-    if period[0] > 0.0:
-        dx -= period[0] * math.floor(dx / period[0] + 0.5)
-    if period[1] > 0.0:
-        dy -= period[1] * math.floor(dy / period[1] + 0.5)
-    if period[2] > 0.0:
-        dz -= period[2] * math.floor(dz / period[2] + 0.5)
-    return dx, dy, dz, math.sqrt(dx * dx + dy * dy + dz * dz)
-
-
-@njit(**DEVICE)
 def pair_offset(xi0, xi1, xi2, y, j, period):
     """(dx, dy, dz) of x_i - y_j for x_i given by its coordinates, minimum image on periodic axes."""
     dx = xi0 - y[j, 0]
@@ -43,6 +28,13 @@ def pair_offset(xi0, xi1, xi2, y, j, period):
     if period[2] > 0.0:
         dz -= period[2] * math.floor(dz / period[2] + 0.5)
     return dx, dy, dz
+
+
+@njit(**DEVICE)
+def pair_vector(x, i, y, j, period):
+    """Return (dx, dy, dz, r) of x_i - y_j with the minimum image on periodic axes."""
+    dx, dy, dz = pair_offset(x[i, 0], x[i, 1], x[i, 2], y, j, period)
+    return dx, dy, dz, math.sqrt(dx * dx + dy * dy + dz * dz)
 
 
 @njit(**PARALLEL)
