@@ -36,10 +36,14 @@ Additions (the paper is silent on walls and the free surface):
 * Divergence solve (DFSPH): before the external forces, the same iteration without the
   static density error removes the compressive velocity divergence. Without it the
   loose tolerance lets a tank of fluid bounce on its floor.
-* Warm start (off by default): ``warm_start_factor`` times the previous pressure is
-  applied first. With increments >= 0 a full warm start could never lower the pressure
-  again; with the factor an excess decays. In a tank at rest it left more velocity noise
-  than a cold start (measured), hence the default.
+* Warm start (off by default, density solve only): ``warm_start_factor`` times the
+  previous step's stiffness is applied first, when the previous step iterated past the
+  minimum (and then for 16 steps before a cold step checks again). With increments >= 0 a full warm start could never lower the pressure again;
+  with the factor an excess decays. Warm-starting the divergence solve too threw a particle
+  through the wall of the default dam break (measured), so it starts cold. On a 27k dam
+  break the warm start cut the density iterations from 4.1 to 2.4 a step but saved only
+  2 of 20 ms of pressure work, and it raised the velocity noise of the settled tank
+  (max |v| 2.6e-3 to 4.1e-3 m/s), hence off.
 """
 
 from dataclasses import dataclass
@@ -107,8 +111,10 @@ class PressureProjection:
         Bounds on the number of velocity updates per step (paper: at least 2). The
         divergence solve makes at least ``divergence_min_iterations``.
     warm_start : bool
-        Start each solve from ``warm_start_factor`` times the previous step's stiffness of
-        the same solve (kept per particle, re-sorted with the particles by ``permute``).
+        Start the density solve from ``warm_start_factor`` times the previous step's
+        stiffness (kept per particle, re-sorted with the particles by ``permute``) when the
+        previous step needed more than ``min_iterations``; the divergence solve always
+        starts cold.
     divergence : bool
         Also remove the compressive velocity divergence before the external forces.
     wall_coverage : float
@@ -131,19 +137,18 @@ class PressureProjection:
         self.divergence_min_iterations = int(divergence_min_iterations)
         nb = self.rho_wall_static.shape[0]
         self.pi_wall = np.zeros(nb)  # density solve, per wall particle (full set)
-        self._pi_wall_div = np.zeros(nb)  # divergence solve
-        self._warm = np.zeros(0)  # density solve, per fluid particle
-        self._warm_div = np.zeros(0)  # divergence solve
+        self._warm = np.zeros(0)  # density solve, per fluid particle (warm start)
         self._n = -1
         self._cap = 0
         self._active = self._kept = np.zeros(0, dtype=np.int64)
         self._divergence_step = False
+        self._last_iterations = 0
+        self._warm_streak = 0
 
     def permute(self, order):
         """Follow a re-sort of the fluid particles (new[k] = old[order[k]])."""
         if self._warm.shape[0] == order.shape[0]:
             self._warm = self._warm[order]
-            self._warm_div = self._warm_div[order]
 
     def prepare(self, d, rho, alpha, rho0):
         """Per-step set-up: wall densities and the diagonal (alpha) of every row.
@@ -157,7 +162,7 @@ class PressureProjection:
                 setattr(self, name, np.zeros(self._cap))
             self._acc = np.zeros((nf, 3))
             if self.warm_start and self._warm.shape[0] != nf:
-                self._warm, self._warm_div = np.zeros(nf), np.zeros(nf)
+                self._warm = np.zeros(nf)
             self._n = nf
         self._m = ntot
         self._kept = self._active  # the walls whose stored values may be non-zero
@@ -204,8 +209,6 @@ class PressureProjection:
         nf = d.n
         if self.warm_start:
             fluid[:] = pi[:nf]
-        elif wall is not self.pi_wall:
-            return  # the divergence solve's wall stiffness serves only the warm start
         wall[self._kept] = 0.0
         wall[self._active] = pi[nf:]
 
@@ -234,9 +237,7 @@ class PressureProjection:
         ntot = self._m
         pi = self._pi_div[:ntot]
         pi[:] = 0.0
-        self._warm_start(d, v, dt, pi, self._warm_div, self._pi_wall_div)
         res = self._iterate(d, v, self._rho[:ntot], False, dt, rho0, pi, self.eta, self.divergence_min_iterations)
-        self._keep(d, pi, self._warm_div, self._pi_wall_div)
         self._divergence_step = True  # self._drho holds D v of the final v
         return res
 
@@ -251,14 +252,21 @@ class PressureProjection:
         nf, ntot = d.n, self._m
         pi = self._pi[:ntot]
         pi[:] = 0.0
-        known = shift is not None and self._divergence_step and not self.warm_start
+        # warm start when the last step iterated past the minimum, and then for up to 16 steps
+        # before a cold step looks again: where the minimum suffices, its extra sweep (applying
+        # it, and a full first prediction) costs more than it saves
+        warm = self.warm_start and (self._last_iterations > self.min_iterations or 0 < self._warm_streak < 16)
+        self._warm_streak = self._warm_streak + 1 if warm else 0
+        known = shift is not None and self._divergence_step and not warm
         if known:
             add_divergence_of_uniform(d.x, d.xb, d.fb_start, d.fb_idx, d.fb_f, d.bf_start, d.bf_idx, d.bf_f, d.m,
                                       d.psi_b, d.period, np.asarray(shift, dtype=np.float64),
                                       self._drho[:nf], self._drho[nf:ntot])
         self._divergence_step = False
-        self._warm_start(d, v, dt, pi, self._warm, self.pi_wall)
+        if warm:
+            self._warm_start(d, v, dt, pi, self._warm, self.pi_wall)
         res = self._iterate(d, v, self._rho[:ntot], True, dt, rho0, pi, self.eta, self.min_iterations, known)
+        self._last_iterations = res.iterations
         self._keep(d, pi, self._warm, self.pi_wall)
         # The pressure is the multiplier of the whole step's velocity correction: the
         # divergence solve's share belongs to it too (without it, p in a tank at rest came

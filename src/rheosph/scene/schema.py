@@ -504,9 +504,9 @@ class PressureConfig(_Model):
         0.3, "A step whose summation density exceeds rho0 by more than this fraction anywhere "
         "fails the run (instability detection)", unit="1", gt=0, le=10)
     warm_start: bool = _field(
-        False, "Start each pressure and divergence solve from half the previous step's stiffness "
-        "(fewer iterations; off by default: with it a tank at rest settled to a floor pressure 7 % "
-        "low and a dam break threw a particle through the wall)", unit="-")
+        False, "Start the density solve from half the previous step's stiffness when the previous "
+        "step needed more than min_iterations (fewer iterations; off by default: more velocity "
+        "noise in a tank at rest); the divergence solve always starts cold", unit="-")
 
     @field_validator("max_iterations")
     @classmethod
