@@ -56,3 +56,57 @@ def test_morton_order_is_a_permutation_and_groups_cells():
     # consecutive particles mostly share a cell or touch a neighbour cell
     step = np.abs(np.diff(c, axis=0)).max(axis=1)
     assert np.mean(step <= 1) > 0.9
+
+
+def test_active_transpose_matches_a_search_from_the_sources():
+    """Restricting fluid-wall lists to the walls that occur and transposing them gives the
+    wall-fluid lists a search from those walls gives."""
+    from rheosph.neighbors import active_transpose
+
+    rng = np.random.default_rng(5)
+    lo, hi = np.zeros(3), np.ones(3)
+    fluid = rng.uniform(0.3, 0.7, size=(600, 3))
+    walls = rng.uniform(0.0, 1.0, size=(2000, 3))
+    h = 0.08
+    grid = Grid.build(lo, hi, h)
+    fb = query(fluid, walls, bin_points(walls, grid), grid, h)
+    active, local, bf = active_transpose(fb, walls.shape[0])
+    counts = np.bincount(fb.idx, minlength=walls.shape[0])
+    np.testing.assert_array_equal(active, np.flatnonzero(counts))
+    np.testing.assert_array_equal(active[local.idx], fb.idx)  # same pairs, local numbering
+    ref = brute_force(walls[active], fluid, h)
+    got = _as_sets(bf)
+    assert all(np.array_equal(a, b) for a, b in zip(got, ref))
+
+
+def test_max_relative_displacement_ignores_common_motion():
+    from rheosph.neighbors import max_relative_displacement
+
+    rng = np.random.default_rng(6)
+    x0 = rng.uniform(0, 1, (5000, 3))
+    d = rng.normal(scale=1e-3, size=(5000, 3))
+    x = x0 + d + [0.3, -2.0, 5.0]  # plus a common shift
+    expected = np.sqrt(((d - d.mean(0)) ** 2).sum(1)).max()
+    assert max_relative_displacement(x, x0) == pytest.approx(expected, rel=1e-9)
+
+
+@pytest.mark.parametrize("skin", [0.0, 0.1])
+def test_step_lists_equal_a_fresh_search_through_a_dam_break(skin):
+    """The fluid-fluid lists each step works with (Verlet lists filtered to h, or a search at h
+    when they would not last) hold exactly the pairs a fresh search at h finds, step after
+    step of a collapsing column, across re-sorts."""
+    from rheosph import Simulation, load_scene
+
+    sim = Simulation(load_scene("default", overrides=["particles.spacing=0.05", f"neighbors.skin={skin}",
+                                                      "neighbors.sort_every=5", "time.end=1"]))
+    stepper, search = sim._stepper, sim._stepper.search
+    for _ in range(60):
+        sim.step()
+        d = stepper.discretise(sim.particles)
+        x = sim.particles.x
+        ref = query(x, x, bin_points(x, search.grid_exact), search.grid_exact, search.h)
+        np.testing.assert_array_equal(d.ff_start, ref.start)
+        got = [np.sort(d.ff_idx[d.ff_start[i]:d.ff_start[i + 1]]) for i in range(x.shape[0])]
+        assert all(np.array_equal(a, b) for a, b in zip(got, _as_sets(ref)))
+    if skin > 0.0:
+        assert search.searches < sim.step_count + 60  # the lists were kept on some steps
