@@ -8,7 +8,8 @@ with k^3 fluid particles and a fixed dt = spacing / (10 m/s), as in
 ``compare_splishsplash.py``. Each size runs in its own process (so its peak RSS is its
 own): ``--skip`` untimed steps, then ``--steps`` timed ones. Printed per size: fluid and
 wall particles, ms per step, ns per particle-step, pressure and divergence iterations,
-peak RSS and bytes per fluid particle, the first step (Numba cache load) and the set-up. The plot shows ms per step and peak RSS against N on log-log
+peak RSS and bytes per fluid particle, the first step (Numba cache load) and the set-up.
+The plot (``--plot``, skipped with ``--no-plot``) shows ms per step and peak RSS against N on log-log
 axes with the linear ideal through the smallest size.
 """
 
@@ -68,6 +69,7 @@ def main(argv=None) -> int:
     ap.add_argument("--steps", type=int, default=10)
     ap.add_argument("--skip", type=int, default=5)
     ap.add_argument("--plot", type=Path, default=Path(__file__).resolve().parents[1] / "docs" / "scaling.png")
+    ap.add_argument("--no-plot", action="store_true", help="print the table only")
     ap.add_argument("--json", type=Path)
     ap.add_argument("--child", type=int, help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
@@ -95,7 +97,7 @@ def main(argv=None) -> int:
         growth = (b["ms_per_step"] / a["ms_per_step"]) / (b["fluid"] / a["fluid"])
         per_decade = growth ** (1.0 / decades)
         print(f"{a['fluid']:>9,} -> {b['fluid']:>9,}: cost per step {per_decade:.2f}x the linear ideal per decade")
-    if args.plot:
+    if not args.no_plot:
         plot(rows, args.plot)
         print(f"plot: {args.plot}")
     if args.json:
