@@ -4,6 +4,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .operators import grad_factors
+
 
 @dataclass(frozen=True)
 class Discretisation:
@@ -72,12 +74,10 @@ class Discretisation:
     def build(cls, x, xb, ff, fb, bf, m, psi_b, vol_b, h, kernel, period, active=None, ff_f=None):
         """Bundle the lists (``NeighborList`` ff, fb, bf) and compute the pair factors
         (those of ff only when ``ff_f`` is not given)."""
-        from .operators import grad_factors
-
-        known = ff_f
-        ff_f, fb_f, bf_f = grad_factors(x, xb, ff.start, None if known is not None else ff.idx, fb.start, fb.idx,
-                                        bf.start, bf.idx, h, kernel, period)
-        ff_f = known if known is not None else ff_f
+        if ff_f is None:
+            ff_f = grad_factors(x, ff.start, ff.idx, x, h, kernel, period)
+        fb_f = grad_factors(x, fb.start, fb.idx, xb, h, kernel, period)
+        bf_f = grad_factors(xb, bf.start, bf.idx, x, h, kernel, period)
         return cls(x, xb, ff.start, ff.idx, fb.start, fb.idx, m, psi_b, vol_b, h, kernel, kernel, period,
                    bf.start, bf.idx, ff_f, fb_f, bf_f, active)
 

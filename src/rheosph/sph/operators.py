@@ -14,7 +14,6 @@ from .._numba import DEVICE, PARALLEL
 from ..kernels import kernel_derivative, kernel_value
 
 
-
 @njit(**DEVICE)
 def pair_offset(xi0, xi1, xi2, y, j, period):
     """(dx, dy, dz) of x_i - y_j for x_i given by its coordinates, minimum image on periodic axes."""
@@ -131,8 +130,9 @@ def density_alpha_walls(x, xb, fb_start, fb_idx, psi_b, h, W, dW, period, m, gsu
         alpha[i] = r_i / den if den > 1e-9 * (m / (h * h * h * h)) ** 2 else 0.0
 
 
-def grad_factors(x, xb, ff_start, ff_idx, fb_start, fb_idx, bf_start, bf_idx, h, dW, period):
-    """Kernel-gradient factors dW(r_ij)/r_ij [1/m^5] of every pair of the three lists, float32.
+def grad_factors(xq, start, idx, xs, h, dW, period):
+    """Kernel-gradient factors dW(r_ij)/r_ij [1/m^5], float32, of the pairs of the CSR lists
+    ``(start, idx)``: neighbours among the points ``xs`` of each query point of ``xq``.
 
     gradW_ij = factor_s * x_ij for the pair in slot s. Computed once per step, they let the
     iterative solvers (pressure, viscosity CG) evaluate no kernel and take no square root;
@@ -140,15 +140,9 @@ def grad_factors(x, xb, ff_start, ff_idx, fb_start, fb_idx, bf_start, bf_idx, h,
     (j, i) get bit-identical factors (r is the same), so operators built on them keep their
     exact transposes.
     """
-    out = []
-    for xq, start, idx, xs in ((x, ff_start, ff_idx, x), (x, fb_start, fb_idx, xb), (xb, bf_start, bf_idx, x)):
-        if idx is None:  # already known (``within_support``)
-            out.append(None)
-            continue
-        f = np.empty(idx.shape[0], dtype=np.float32)
-        _pair_factors(xq, start, idx, xs, float(h), dW, period, f)
-        out.append(f)
-    return tuple(out)
+    f = np.empty(idx.shape[0], dtype=np.float32)
+    _pair_factors(xq, start, idx, xs, float(h), dW, period, f)
+    return f
 
 
 @njit(**DEVICE)
