@@ -88,10 +88,8 @@ def _stiffness_increment(rho, drho, inv_diag, dt, rho0, nf, density, err, dpi):
 
 
 @njit(**PARALLEL)
-def _accumulate(pi, dpi, v, dt, acc):
-    """pi += dpi and v += dt acc, in one pass."""
-    for a in prange(pi.shape[0]):
-        pi[a] += dpi[a]
+def _add_scaled(v, dt, acc):
+    """v += dt acc for (N,3) arrays."""
     for k in prange(v.shape[0]):
         v[k, 0] += dt * acc[k, 0]
         v[k, 1] += dt * acc[k, 1]
@@ -108,8 +106,8 @@ class PressureProjection:
     eta : float
         Tolerance on the average relative density error (paper: 0.01).
     min_iterations, max_iterations : int
-        Bounds on the number of velocity updates per step (paper: at least 2). The
-        divergence solve makes at least ``divergence_min_iterations``.
+        Bounds on the number of velocity updates per solve (paper: at least 2), for the
+        density and the divergence solve alike.
     warm_start : bool
         Start the density solve from ``warm_start_factor`` times the previous step's
         stiffness (kept per particle, re-sorted with the particles by ``permute``) when the
@@ -125,7 +123,7 @@ class PressureProjection:
     """
 
     def __init__(self, rho_wall_static, eta=1e-3, min_iterations=2, max_iterations=100, warm_start=False,
-                 warm_start_factor=0.5, divergence=True, wall_coverage=0.08, divergence_min_iterations=2):
+                 warm_start_factor=0.5, divergence=True, wall_coverage=0.08):
         self.rho_wall_static = np.ascontiguousarray(rho_wall_static, dtype=np.float64)
         self.eta = float(eta)
         self.min_iterations = int(min_iterations)
@@ -134,7 +132,6 @@ class PressureProjection:
         self.warm_start_factor = float(warm_start_factor)
         self.divergence = bool(divergence)
         self.wall_coverage = float(wall_coverage)
-        self.divergence_min_iterations = int(divergence_min_iterations)
         nb = self.rho_wall_static.shape[0]
         self.pi_wall = np.zeros(nb)  # density solve, per wall particle (full set)
         self._warm = np.zeros(0)  # density solve, per fluid particle (warm start)
@@ -192,27 +189,25 @@ class PressureProjection:
                              self._acc)
         return self._acc
 
-    def _warm_start(self, d, v, dt, pi, fluid, wall):
+    def _warm_start(self, d, v, dt, pi):
         """pi = factor * (last step's fluid and wall stiffness), rows not taking part left at
         0, and its velocity correction applied."""
         nf, ntot = d.n, self._m
-        if not self.warm_start:
-            return
-        pi[:nf] = self.warm_start_factor * fluid
-        pi[nf:] = self.warm_start_factor * wall[self._active]
+        pi[:nf] = self.warm_start_factor * self._warm
+        pi[nf:] = self.warm_start_factor * self.pi_wall[self._active]
         pi[self._inv_diag[:ntot] == 0.0] = 0.0
-        _accumulate(pi[:0], pi[:0], v, dt, self._accel(d, pi))
+        _add_scaled(v, dt, self._accel(d, pi))
 
-    def _keep(self, d, pi, fluid, wall):
-        """Store the solve's stiffness: per fluid particle (warm start only) and per wall
-        particle; only the walls active in the last or this step are touched."""
+    def _keep(self, d, pi):
+        """Store the density solve's stiffness: per fluid particle (warm start only) and per
+        wall particle; only the walls active in the last or this step are touched."""
         nf = d.n
         if self.warm_start:
-            fluid[:] = pi[:nf]
-        wall[self._kept] = 0.0
-        wall[self._active] = pi[nf:]
+            self._warm[:] = pi[:nf]
+        self.pi_wall[self._kept] = 0.0
+        self.pi_wall[self._active] = pi[nf:]
 
-    def _iterate(self, d, v, rho, density, dt, rho0, pi, eta, min_iterations, known=False):
+    def _iterate(self, d, v, rho, density, dt, rho0, pi, known=False):
         """Jacobi iterations; ``known``: self._drho already holds D v (first evaluation skipped)."""
         nf = d.n
         ntot = self._m
@@ -224,10 +219,11 @@ class PressureProjection:
                 divergence_all(d.x, v, *args, drho[:nf], drho[nf:])
             known = False
             avg = _stiffness_increment(rho, drho, inv_diag, dt, rho0, nf, density, err, dpi) / max(nf, 1)
-            converged = avg <= eta
-            if (converged and it >= min_iterations) or it >= self.max_iterations:
+            converged = avg <= self.eta
+            if (converged and it >= self.min_iterations) or it >= self.max_iterations:
                 break
-            _accumulate(pi, dpi, v, dt, self._accel(d, dpi))
+            pi += dpi
+            _add_scaled(v, dt, self._accel(d, dpi))
             it += 1
         return ProjectionResult(it, avg, float(err[:nf].max()) if nf else 0.0, converged)
 
@@ -237,7 +233,7 @@ class PressureProjection:
         ntot = self._m
         pi = self._pi_div[:ntot]
         pi[:] = 0.0
-        res = self._iterate(d, v, self._rho[:ntot], False, dt, rho0, pi, self.eta, self.divergence_min_iterations)
+        res = self._iterate(d, v, self._rho[:ntot], False, dt, rho0, pi)
         self._divergence_step = True  # self._drho holds D v of the final v
         return res
 
@@ -264,10 +260,10 @@ class PressureProjection:
                                       self._drho[:nf], self._drho[nf:ntot])
         self._divergence_step = False
         if warm:
-            self._warm_start(d, v, dt, pi, self._warm, self.pi_wall)
-        res = self._iterate(d, v, self._rho[:ntot], True, dt, rho0, pi, self.eta, self.min_iterations, known)
+            self._warm_start(d, v, dt, pi)
+        res = self._iterate(d, v, self._rho[:ntot], True, dt, rho0, pi, known)
         self._last_iterations = res.iterations
-        self._keep(d, pi, self._warm, self.pi_wall)
+        self._keep(d, pi)
         # The pressure is the multiplier of the whole step's velocity correction: the
         # divergence solve's share belongs to it too (without it, p in a tank at rest came
         # out 5-10 % below rho g (H - z), the divergence solve carrying the rest).
