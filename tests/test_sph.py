@@ -208,3 +208,25 @@ def test_density_from_the_verlet_filter_matches_density_alpha():
     density_alpha(d.x, d.xb, *d.fluid_lists, d.m, d.psi_b, d.h, W, dW, d.period, rho_ref, alpha_ref)
     np.testing.assert_allclose(rho, rho_ref, rtol=1e-12)
     np.testing.assert_allclose(alpha, alpha_ref, rtol=1e-10)
+
+def test_within_support_of_exact_lists_skips_only_the_filter():
+    """Lists from a search at h (exact=True: no filtering pass) give the same lists, factors,
+    density and gradient sums as filtering those lists, and as filtering wider ones."""
+    from rheosph.sph import within_support
+
+    rng = np.random.default_rng(11)
+    x = rng.uniform(0, 0.5, (500, 3))
+    h = 0.1
+    grid = Grid.build(x.min(0) - 0.2, x.max(0) + 0.2, 1.3 * h)
+    exact = query(x, x, bin_points(x, grid), grid, h)
+    wide = query(x, x, bin_points(x, grid), grid, 1.3 * h)
+    fast = within_support(x, exact.start, exact.idx, 0.4, h, W, dW, grid.period, exact=True)
+    slow = within_support(x, exact.start, exact.idx, 0.4, h, W, dW, grid.period)
+    np.testing.assert_array_equal(fast[0], slow[0])
+    np.testing.assert_array_equal(fast[1], slow[1])
+    for a, b in zip(fast[2:], slow[2:]):  # the same sums, maybe reassociated (fast-math)
+        np.testing.assert_allclose(a, b, rtol=1e-6 if a.dtype == np.float32 else 1e-12)
+    filt = within_support(x, wide.start, wide.idx, 0.4, h, W, dW, grid.period)
+    np.testing.assert_array_equal(fast[0], filt[0])
+    np.testing.assert_allclose(fast[3], filt[3], rtol=1e-12)
+    np.testing.assert_allclose(fast[4], filt[4], rtol=1e-10, atol=1e-12 * np.abs(filt[4]).max())

@@ -114,6 +114,12 @@ class NeighborSearch:
         active, fb, bf = active_transpose(fb, self.xb.shape[0])
         return self._verlet[0], fb, bf, active
 
+    @property
+    def exact(self) -> bool:
+        """Whether the fluid-fluid lists of the last ``update`` hold only pairs within h
+        (a search without skin: ``sph.within_support`` need not filter them)."""
+        return self._verlet is not None and self._verlet[1] <= 0.0
+
     def _capacity(self, kind: str) -> int:
         last = self._pairs[kind]
         return last + last // 16 + 1024 if last else 0
@@ -178,7 +184,7 @@ class Stepper:
         in the same pass as the fluid-fluid pairs within the support."""
         verlet, fb, bf, active = self.search.update(state.x)
         start, idx, ff_f, rho, gsum = within_support(state.x, verlet.start, verlet.idx, self.m, self.h, self.W,
-                                                     self.dW, self.period)
+                                                     self.dW, self.period, exact=self.search.exact)
         b = self.boundary
         d = Discretisation.build(state.x, b.x[active], NeighborList(start, idx), fb, bf, self.m, b.psi[active],
                                  b.volume[active], self.h, self.dW, self.period, active, ff_f)

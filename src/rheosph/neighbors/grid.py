@@ -78,10 +78,13 @@ class Grid:
 
 @dataclass(frozen=True)
 class CellIndex:
-    """Points sorted by cell: the points of cell c are ``order[start[c]:start[c+1]]``."""
+    """Points sorted by cell: the points of cell c are ``order[start[c]:start[c+1]]``;
+    ``points`` holds their positions in that order (the query reads the sources from it, so
+    static points, binned once, are not copied again per query)."""
 
     start: np.ndarray  # (ncells+1,) int64
     order: np.ndarray  # (N,) int64
+    points: np.ndarray  # (N,3) float64 [m], points[k] = x[order[k]]
 
 
 @dataclass(frozen=True)
@@ -130,10 +133,22 @@ def _counting_sort(x, lo, cell, dims):
     return count, order
 
 
+@njit(**PARALLEL)
+def _gather_rows(x, order):
+    out = np.empty((order.shape[0], 3))
+    for s in prange(order.shape[0]):
+        j = order[s]
+        out[s, 0] = x[j, 0]
+        out[s, 1] = x[j, 1]
+        out[s, 2] = x[j, 2]
+    return out
+
+
 def bin_points(x: np.ndarray, grid: Grid) -> CellIndex:
     """Counting-sort the points ``x`` (N,3) [m] into the cells of ``grid``."""
-    start, order = _counting_sort(np.ascontiguousarray(x, dtype=np.float64), grid.lo, grid.cell, grid.dims)
-    return CellIndex(start, order)
+    x = np.ascontiguousarray(x, dtype=np.float64)
+    start, order = _counting_sort(x, grid.lo, grid.cell, grid.dims)
+    return CellIndex(start, order, _gather_rows(x, order))
 
 
 @njit(**DEVICE)
@@ -183,7 +198,7 @@ def _scan(i, xq, xs_sorted, start, order, lo, cell, dims, period, r2max, exclude
                 else:
                     s0 = start[column + max(cz - 1, 0)]
                     s1 = start[column + min(cz + 1, dims[2] - 1) + 1]
-                for s in range(s0, s1):
+                for s in range(np.uint64(s0), np.uint64(s1)):  # unsigned: no negative-index wrap code
                     dx = qx - xs_sorted[s, 0]
                     dy = qy - xs_sorted[s, 1]
                     dz = qz - xs_sorted[s, 2]
@@ -204,19 +219,14 @@ def _scan(i, xq, xs_sorted, start, order, lo, cell, dims, period, r2max, exclude
 
 
 @njit(**PARALLEL)
-def _query(xq, xs, start, order, lo, cell, dims, period, radius, exclude_self, capacity, width, chunk):
+def _query(xq, xs_sorted, start, order, lo, cell, dims, period, radius, exclude_self, capacity, width, chunk):
     """One distance test per candidate pair: queries are scanned a chunk at a time into a
     (chunk, width) scratch block, which is then packed into the CSR array; a query with more
     than ``width`` neighbours is rescanned straight into place. ``capacity`` is a first
-    guess of the number of pairs (the array grows if it is short)."""
+    guess of the number of pairs (the array grows if it is short). ``xs_sorted``: the
+    sources in cell order (``CellIndex.points``)."""
     n = xq.shape[0]
     r2max = radius * radius
-    xs_sorted = np.empty((order.shape[0], 3))
-    for s in prange(order.shape[0]):
-        j = order[s]
-        xs_sorted[s, 0] = xs[j, 0]
-        xs_sorted[s, 1] = xs[j, 1]
-        xs_sorted[s, 2] = xs[j, 2]
     nbr_start = np.empty(n + 1, dtype=np.int64)
     nbr_start[0] = 0
     idx = np.empty(max(capacity, 1), dtype=np.int32)
@@ -262,7 +272,8 @@ def query(xq: np.ndarray, xs: np.ndarray, cells: CellIndex, grid: Grid, radius: 
     xq : (N,3) float64
         Query points [m].
     xs : (M,3) float64
-        Source points [m], binned in ``cells`` on ``grid``.
+        Source points [m], binned in ``cells`` on ``grid`` (the search reads their
+        positions at binning time, ``cells.points``).
     exclude_self : bool
         Skip j == i (only meaningful when ``xq is xs``).
     capacity : int
@@ -278,7 +289,9 @@ def query(xq: np.ndarray, xs: np.ndarray, cells: CellIndex, grid: Grid, radius: 
         raise ValueError(f"search radius {radius} exceeds the grid cell {np.min(grid.cell)}")
     if capacity <= 0:
         capacity = 40 * xq.shape[0]
-    start, buf = _query(xq, xs, cells.start, cells.order, grid.lo, grid.cell, grid.dims,
+    if cells.order.shape[0] != xs.shape[0]:
+        raise ValueError(f"cells hold {cells.order.shape[0]} points, the sources {xs.shape[0]}")
+    start, buf = _query(xq, cells.points, cells.start, cells.order, grid.lo, grid.cell, grid.dims,
                         grid.period, float(radius), exclude_self, int(capacity), _WIDTH, _CHUNK)
     total = int(start[-1])
     idx = buf[:total]

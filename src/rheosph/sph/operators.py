@@ -38,22 +38,24 @@ def pair_vector(x, i, y, j, period):
 
 @njit(**PARALLEL)
 def _pair_factors(xq, start, idx, xs, h, dW, period, out):
+    per = (period[0], period[1], period[2])  # a tuple: no reference counting per pair
     for i in prange(xq.shape[0]):
-        for s in range(start[i], start[i + 1]):
-            dx, dy, dz, r = pair_vector(xq, i, xs, idx[s], period)
+        for s in range(np.uint64(start[i]), np.uint64(start[i + 1])):
+            dx, dy, dz, r = pair_vector(xq, i, xs, np.uint64(idx[s]), per)
             out[s] = _grad_factor(r, h, dW)
 
 
 @njit(**PARALLEL)
 def _within_support(x, start, idx, m, h, W, dW, period, rho, gsum):
+    per = (period[0], period[1], period[2])  # a tuple: no reference counting per pair
     n = x.shape[0]
     h2 = h * h
     counts = np.empty(n + 1, dtype=np.int64)
     counts[0] = 0
     for i in prange(n):
         c = 0
-        for s in range(start[i], start[i + 1]):
-            dx, dy, dz = pair_offset(x[i, 0], x[i, 1], x[i, 2], x, idx[s], period)
+        for s in range(np.uint64(start[i]), np.uint64(start[i + 1])):
+            dx, dy, dz = pair_offset(x[i, 0], x[i, 1], x[i, 2], x, np.uint64(idx[s]), per)
             if dx * dx + dy * dy + dz * dz < h2:
                 c += 1
         counts[i + 1] = c
@@ -67,9 +69,9 @@ def _within_support(x, start, idx, m, h, W, dW, period, rho, gsum):
         gy = 0.0
         gz = 0.0
         sq = 0.0
-        for s in range(start[i], start[i + 1]):
-            j = idx[s]
-            dx, dy, dz = pair_offset(x[i, 0], x[i, 1], x[i, 2], x, j, period)
+        for s in range(np.uint64(start[i]), np.uint64(start[i + 1])):
+            j = np.uint64(idx[s])
+            dx, dy, dz = pair_offset(x[i, 0], x[i, 1], x[i, 2], x, j, per)
             r2 = dx * dx + dy * dy + dz * dz
             if r2 < h2:
                 r = math.sqrt(r2)
@@ -91,7 +93,36 @@ def _within_support(x, start, idx, m, h, W, dW, period, rho, gsum):
     return out_start, out_idx, out_f
 
 
-def within_support(x, start, idx, m, h, W, dW, period):
+@njit(**PARALLEL)
+def _support_sums(x, start, idx, m, h, W, dW, period, out_f, rho, gsum):
+    """The second pass of ``_within_support`` for lists that hold only pairs within h."""
+    per = (period[0], period[1], period[2])  # a tuple: no reference counting per pair
+    for i in prange(x.shape[0]):
+        r_i = 0.0
+        gx = 0.0
+        gy = 0.0
+        gz = 0.0
+        sq = 0.0
+        for s in range(np.uint64(start[i]), np.uint64(start[i + 1])):
+            dx, dy, dz = pair_offset(x[i, 0], x[i, 1], x[i, 2], x, np.uint64(idx[s]), per)
+            r2 = dx * dx + dy * dy + dz * dz
+            r = math.sqrt(r2)
+            f = _grad_factor(r, h, dW)
+            out_f[s] = f
+            r_i += m * kernel_value(W, r, h)
+            mf = m * f
+            gx += mf * dx
+            gy += mf * dy
+            gz += mf * dz
+            sq += mf * mf * r2
+        rho[i] = r_i
+        gsum[i, 0] = gx
+        gsum[i, 1] = gy
+        gsum[i, 2] = gz
+        gsum[i, 3] = sq
+
+
+def within_support(x, start, idx, m, h, W, dW, period, exact=False):
     """Keep the pairs of the CSR lists ``(start, idx)`` (fluid-fluid, e.g. Verlet lists with
     a skin) that lie within the support ``h`` [m] now, with their gradient factors, and the
     fluid part of the density in the same pass.
@@ -100,10 +131,18 @@ def within_support(x, start, idx, m, h, W, dW, period):
     of each kept pair, as ``grad_factors`` would compute them; rho_i = sum_j m W_ij
     [kg/m^3]; and (N,4) sums (sum_j m gradW_ij, sum_j |m gradW_ij|^2) that
     ``density_alpha_walls`` completes into rho_i and alpha_i with the wall terms.
+
+    ``exact``: the lists hold only pairs within h already (a search at radius h, which
+    applies the same test r^2 < h^2); they are returned as they are and the filtering
+    pass (a distance per pair) is skipped.
     """
     n = x.shape[0]
     rho = np.empty(n)
     gsum = np.empty((n, 4))
+    if exact:
+        f = np.empty(idx.shape[0], dtype=np.float32)
+        _support_sums(x, start, idx, float(m), float(h), W, dW, period, f, rho, gsum)
+        return start, idx, f, rho, gsum
     start, idx, f = _within_support(x, start, idx, float(m), float(h), W, dW, period, rho, gsum)
     return start, idx, f, rho, gsum
 
@@ -112,14 +151,15 @@ def within_support(x, start, idx, m, h, W, dW, period):
 def density_alpha_walls(x, xb, fb_start, fb_idx, psi_b, h, W, dW, period, m, gsum, rho, alpha):
     """Add the wall terms to the fluid part of the density from ``within_support`` and compute
     alpha_i: together the same as ``density_alpha`` (``rho`` is completed in place)."""
+    per = (period[0], period[1], period[2])  # a tuple: no reference counting per pair
     for i in prange(x.shape[0]):
         r_i = rho[i]
         gx = gsum[i, 0]
         gy = gsum[i, 1]
         gz = gsum[i, 2]
-        for s in range(fb_start[i], fb_start[i + 1]):
-            b = fb_idx[s]
-            dx, dy, dz, r = pair_vector(x, i, xb, b, period)
+        for s in range(np.uint64(fb_start[i]), np.uint64(fb_start[i + 1])):
+            b = np.uint64(fb_idx[s])
+            dx, dy, dz, r = pair_vector(x, i, xb, b, per)
             r_i += psi_b[b] * kernel_value(W, r, h)
             f = psi_b[b] * _grad_factor(r, h, dW)
             gx += f * dx
@@ -190,6 +230,7 @@ def strain_rate(x, v, rho, xb, ff_start, ff_idx, ff_f, fb_start, fb_idx, fb_f, m
     gradW_ij = grad_i W(x_i - x_j) the consistent sign is v_j - v_i (exact for
     linear fields on a full neighbourhood).
     """
+    per = (period[0], period[1], period[2])  # a tuple: no reference counting per pair
     n = x.shape[0]
     for i in prange(n):
         gxx = 0.0
@@ -201,9 +242,9 @@ def strain_rate(x, v, rho, xb, ff_start, ff_idx, ff_f, fb_start, fb_idx, fb_f, m
         gzx = 0.0
         gzy = 0.0
         gzz = 0.0
-        for s in range(ff_start[i], ff_start[i + 1]):
-            j = ff_idx[s]
-            dx, dy, dz = pair_offset(x[i, 0], x[i, 1], x[i, 2], x, j, period)
+        for s in range(np.uint64(ff_start[i]), np.uint64(ff_start[i + 1])):
+            j = np.uint64(ff_idx[s])
+            dx, dy, dz = pair_offset(x[i, 0], x[i, 1], x[i, 2], x, j, per)
             f = m / rho[j] * ff_f[s]
             ux = f * (v[j, 0] - v[i, 0])
             uy = f * (v[j, 1] - v[i, 1])
@@ -218,9 +259,9 @@ def strain_rate(x, v, rho, xb, ff_start, ff_idx, ff_f, fb_start, fb_idx, fb_f, m
             gzy += uz * dy
             gzz += uz * dz
         if wall != 0.0:
-            for s in range(fb_start[i], fb_start[i + 1]):
-                b = fb_idx[s]
-                dx, dy, dz = pair_offset(x[i, 0], x[i, 1], x[i, 2], xb, b, period)
+            for s in range(np.uint64(fb_start[i]), np.uint64(fb_start[i + 1])):
+                b = np.uint64(fb_idx[s])
+                dx, dy, dz = pair_offset(x[i, 0], x[i, 1], x[i, 2], xb, b, per)
                 f = -wall * vol_b[b] * fb_f[s]
                 ux = f * v[i, 0]
                 uy = f * v[i, 1]
@@ -268,6 +309,7 @@ def viscous_accel(x, rho, sigma, xb, ff_start, ff_idx, ff_f, fb_start, fb_idx, f
     system symmetric. It takes the pair factors of ``strain_rate`` (the adjoint is exact
     only with the same factors).
     """
+    per = (period[0], period[1], period[2])  # a tuple: no reference counting per pair
     n = x.shape[0]
     for i in prange(n):
         ax = 0.0
@@ -279,9 +321,9 @@ def viscous_accel(x, rho, sigma, xb, ff_start, ff_idx, ff_f, fb_start, fb_idx, f
         s3 = sigma[i, 3]
         s4 = sigma[i, 4]
         s5 = sigma[i, 5]
-        for s in range(ff_start[i], ff_start[i + 1]):
-            j = ff_idx[s]
-            dx, dy, dz = pair_offset(x[i, 0], x[i, 1], x[i, 2], x, j, period)
+        for s in range(np.uint64(ff_start[i]), np.uint64(ff_start[i + 1])):
+            j = np.uint64(ff_idx[s])
+            dx, dy, dz = pair_offset(x[i, 0], x[i, 1], x[i, 2], x, j, per)
             f = m / rho[j] * ff_f[s]
             t0 = s0 + sigma[j, 0]
             t1 = s1 + sigma[j, 1]
@@ -293,9 +335,9 @@ def viscous_accel(x, rho, sigma, xb, ff_start, ff_idx, ff_f, fb_start, fb_idx, f
             ay += f * (t3 * dx + t1 * dy + t5 * dz)
             az += f * (t4 * dx + t5 * dy + t2 * dz)
         if wall != 0.0:
-            for s in range(fb_start[i], fb_start[i + 1]):
-                b = fb_idx[s]
-                dx, dy, dz = pair_offset(x[i, 0], x[i, 1], x[i, 2], xb, b, period)
+            for s in range(np.uint64(fb_start[i]), np.uint64(fb_start[i + 1])):
+                b = np.uint64(fb_idx[s])
+                dx, dy, dz = pair_offset(x[i, 0], x[i, 1], x[i, 2], xb, b, per)
                 f = wall * vol_b[b] * fb_f[s]
                 ax += f * (s0 * dx + s3 * dy + s4 * dz)
                 ay += f * (s3 * dx + s1 * dy + s5 * dz)
@@ -330,15 +372,16 @@ def laplacian_viscous_accel(x, v, rho, mu, xb, ff_start, ff_idx, ff_f, fb_start,
     conserve linear momentum. ``ff_f``, ``fb_f``: pair factors dW/r (``grad_factors``), so that
     x_ij . gradW_ij = factor r_ij^2.
     """
+    per = (period[0], period[1], period[2])  # a tuple: no reference counting per pair
     n = x.shape[0]
     eps2 = 0.01 * h * h
     for i in prange(n):
         ax = 0.0
         ay = 0.0
         az = 0.0
-        for s in range(ff_start[i], ff_start[i + 1]):
-            j = ff_idx[s]
-            dx, dy, dz = pair_offset(x[i, 0], x[i, 1], x[i, 2], x, j, period)
+        for s in range(np.uint64(ff_start[i]), np.uint64(ff_start[i + 1])):
+            j = np.uint64(ff_idx[s])
+            dx, dy, dz = pair_offset(x[i, 0], x[i, 1], x[i, 2], x, j, per)
             r2 = dx * dx + dy * dy + dz * dz
             f = m * (mu[i] + mu[j]) / (rho[i] * rho[j]) * ff_f[s] * r2 / (r2 + eps2)
             ax += f * (v[i, 0] - v[j, 0])
@@ -349,9 +392,9 @@ def laplacian_viscous_accel(x, v, rho, mu, xb, ff_start, ff_idx, ff_f, fb_start,
             nx = 0.0
             ny = 0.0
             nz = 0.0
-            for s in range(fb_start[i], fb_start[i + 1]):
-                b = fb_idx[s]
-                dx, dy, dz = pair_offset(x[i, 0], x[i, 1], x[i, 2], xb, b, period)
+            for s in range(np.uint64(fb_start[i]), np.uint64(fb_start[i + 1])):
+                b = np.uint64(fb_idx[s])
+                dx, dy, dz = pair_offset(x[i, 0], x[i, 1], x[i, 2], xb, b, per)
                 f = psi_b[b] * fb_f[s]
                 nx += f * dx
                 ny += f * dy
@@ -367,9 +410,9 @@ def laplacian_viscous_accel(x, v, rho, mu, xb, ff_start, ff_idx, ff_f, fb_start,
             tx = 2.0 * v[i, 0] - vn * nx
             ty = 2.0 * v[i, 1] - vn * ny
             tz = 2.0 * v[i, 2] - vn * nz
-            for s in range(fb_start[i], fb_start[i + 1]):
-                b = fb_idx[s]
-                dx, dy, dz = pair_offset(x[i, 0], x[i, 1], x[i, 2], xb, b, period)
+            for s in range(np.uint64(fb_start[i]), np.uint64(fb_start[i + 1])):
+                b = np.uint64(fb_idx[s])
+                dx, dy, dz = pair_offset(x[i, 0], x[i, 1], x[i, 2], xb, b, per)
                 r2 = dx * dx + dy * dy + dz * dz
                 f = wall * 2.0 * psi_b[b] * mu[i] / (rho[i] * rho[i]) * fb_f[s] * r2 / (r2 + eps2)
                 ax += f * tx

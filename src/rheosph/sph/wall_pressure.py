@@ -22,6 +22,7 @@ wall's pressure (with pi only on the fluid, such a particle is never supported).
 lattice walls (psi_b = m) the wall term is the usual symmetric pair term.
 """
 
+import numpy as np
 from numba import njit, prange
 
 from .._numba import PARALLEL
@@ -36,6 +37,7 @@ def divergence_all(x, v, xb, ff_start, ff_idx, ff_f, fb_start, fb_idx, fb_f, bf_
 
     ``ff_f``, ``fb_f``, ``bf_f`` are the step's kernel-gradient factors dW(r)/r of each pair
     (``grad_factors``), so the iteration evaluates no kernel."""
+    per = (period[0], period[1], period[2])  # a tuple: no reference counting per pair
     n = x.shape[0]
     for i in prange(n):
         acc = 0.0
@@ -45,14 +47,14 @@ def divergence_all(x, v, xb, ff_start, ff_idx, ff_f, fb_start, fb_idx, fb_f, bf_
         vi0 = v[i, 0]
         vi1 = v[i, 1]
         vi2 = v[i, 2]
-        for s in range(ff_start[i], ff_start[i + 1]):
-            j = ff_idx[s]
-            dx, dy, dz = pair_offset(xi0, xi1, xi2, x, j, period)
+        for s in range(np.uint64(ff_start[i]), np.uint64(ff_start[i + 1])):
+            j = np.uint64(ff_idx[s])
+            dx, dy, dz = pair_offset(xi0, xi1, xi2, x, j, per)
             acc += ff_f[s] * ((vi0 - v[j, 0]) * dx + (vi1 - v[j, 1]) * dy + (vi2 - v[j, 2]) * dz)
         acc *= m
-        for s in range(fb_start[i], fb_start[i + 1]):
-            b = fb_idx[s]
-            dx, dy, dz = pair_offset(xi0, xi1, xi2, xb, b, period)
+        for s in range(np.uint64(fb_start[i]), np.uint64(fb_start[i + 1])):
+            b = np.uint64(fb_idx[s])
+            dx, dy, dz = pair_offset(xi0, xi1, xi2, xb, b, per)
             acc += psi_b[b] * fb_f[s] * (vi0 * dx + vi1 * dy + vi2 * dz)
         out_f[i] = acc
     for b in prange(xb.shape[0]):
@@ -60,9 +62,9 @@ def divergence_all(x, v, xb, ff_start, ff_idx, ff_f, fb_start, fb_idx, fb_f, bf_
         xb0 = xb[b, 0]
         xb1 = xb[b, 1]
         xb2 = xb[b, 2]
-        for s in range(bf_start[b], bf_start[b + 1]):
-            j = bf_idx[s]
-            dx, dy, dz = pair_offset(xb0, xb1, xb2, x, j, period)
+        for s in range(np.uint64(bf_start[b]), np.uint64(bf_start[b + 1])):
+            j = np.uint64(bf_idx[s])
+            dx, dy, dz = pair_offset(xb0, xb1, xb2, x, j, per)
             acc -= bf_f[s] * (v[j, 0] * dx + v[j, 1] * dy + v[j, 2] * dz)
         out_b[b] = m * acc
 
@@ -75,18 +77,19 @@ def add_divergence_of_uniform(x, xb, fb_start, fb_idx, fb_f, bf_start, bf_idx, b
     The fluid-fluid terms vanish ((u - u) . gradW = 0), so only the fluid-wall pairs count:
     D(v + u) = D v + D u costs O(wall pairs) when D v is known (a uniform acceleration
     between two solves, such as gravity)."""
+    per = (period[0], period[1], period[2])  # a tuple: no reference counting per pair
     for i in prange(x.shape[0]):
         acc = 0.0
-        for s in range(fb_start[i], fb_start[i + 1]):
-            b = fb_idx[s]
-            dx, dy, dz = pair_offset(x[i, 0], x[i, 1], x[i, 2], xb, b, period)
+        for s in range(np.uint64(fb_start[i]), np.uint64(fb_start[i + 1])):
+            b = np.uint64(fb_idx[s])
+            dx, dy, dz = pair_offset(x[i, 0], x[i, 1], x[i, 2], xb, b, per)
             acc += psi_b[b] * fb_f[s] * (u[0] * dx + u[1] * dy + u[2] * dz)
         out_f[i] += acc
     for b in prange(xb.shape[0]):
         acc = 0.0
-        for s in range(bf_start[b], bf_start[b + 1]):
-            j = bf_idx[s]
-            dx, dy, dz = pair_offset(xb[b, 0], xb[b, 1], xb[b, 2], x, j, period)
+        for s in range(np.uint64(bf_start[b]), np.uint64(bf_start[b + 1])):
+            j = np.uint64(bf_idx[s])
+            dx, dy, dz = pair_offset(xb[b, 0], xb[b, 1], xb[b, 2], x, j, per)
             acc -= bf_f[s] * (u[0] * dx + u[1] * dy + u[2] * dz)
         out_b[b] += m * acc
 
@@ -95,6 +98,7 @@ def add_divergence_of_uniform(x, xb, fb_start, fb_idx, fb_f, bf_start, bf_idx, b
 def pressure_accel_walls(x, pi_f, pi_b, xb, ff_start, ff_idx, ff_f, fb_start, fb_idx, fb_f, m, psi_b, period,
                          out):
     """a = -D^T pi [m/s^2] (see the module docstring), with the pair factors of ``divergence_all``."""
+    per = (period[0], period[1], period[2])  # a tuple: no reference counting per pair
     n = x.shape[0]
     for k in prange(n):
         pk = pi_f[k]
@@ -104,16 +108,16 @@ def pressure_accel_walls(x, pi_f, pi_b, xb, ff_start, ff_idx, ff_f, fb_start, fb
         ax = 0.0
         ay = 0.0
         az = 0.0
-        for s in range(ff_start[k], ff_start[k + 1]):
-            j = ff_idx[s]
-            dx, dy, dz = pair_offset(xk0, xk1, xk2, x, j, period)
+        for s in range(np.uint64(ff_start[k]), np.uint64(ff_start[k + 1])):
+            j = np.uint64(ff_idx[s])
+            dx, dy, dz = pair_offset(xk0, xk1, xk2, x, j, per)
             f = -m * (pk + pi_f[j]) * ff_f[s]
             ax += f * dx
             ay += f * dy
             az += f * dz
-        for s in range(fb_start[k], fb_start[k + 1]):
-            b = fb_idx[s]
-            dx, dy, dz = pair_offset(xk0, xk1, xk2, xb, b, period)
+        for s in range(np.uint64(fb_start[k]), np.uint64(fb_start[k + 1])):
+            b = np.uint64(fb_idx[s])
+            dx, dy, dz = pair_offset(xk0, xk1, xk2, xb, b, per)
             f = -(psi_b[b] * pk + m * pi_b[b]) * fb_f[s]
             ax += f * dx
             ay += f * dy
@@ -127,11 +131,12 @@ def pressure_accel_walls(x, pi_f, pi_b, xb, ff_start, ff_idx, ff_f, fb_start, fb
 def wall_diagonal(x, xb, bf_start, bf_idx, m, h, dW, period, out):
     """Diagonal of D D^T for the wall rows: sum_j m^2 |gradW_bj|^2 over fluid neighbours j.
     (For a fluid row it is rho_i / alpha_i, see ``density_alpha``.)"""
+    per = (period[0], period[1], period[2])  # a tuple: no reference counting per pair
     for b in prange(xb.shape[0]):
         sq = 0.0
-        for s in range(bf_start[b], bf_start[b + 1]):
-            j = bf_idx[s]
-            dx, dy, dz, r = pair_vector(xb, b, x, j, period)
+        for s in range(np.uint64(bf_start[b]), np.uint64(bf_start[b + 1])):
+            j = np.uint64(bf_idx[s])
+            dx, dy, dz, r = pair_vector(xb, b, x, j, per)
             f = m * _grad_factor(r, h, dW)
             sq += f * f * r * r
         out[b] = sq
@@ -140,10 +145,11 @@ def wall_diagonal(x, xb, bf_start, bf_idx, m, h, dW, period, out):
 @njit(**PARALLEL)
 def wall_density(x, xb, bf_start, bf_idx, m, h, W, period, rho_static, out):
     """Density of wall particles [kg/m^3]: rho_static_b (wall-wall part) + sum_j m W_bj."""
+    per = (period[0], period[1], period[2])  # a tuple: no reference counting per pair
     for b in prange(xb.shape[0]):
         acc = rho_static[b]
-        for s in range(bf_start[b], bf_start[b + 1]):
-            j = bf_idx[s]
-            dx, dy, dz, r = pair_vector(xb, b, x, j, period)
+        for s in range(np.uint64(bf_start[b]), np.uint64(bf_start[b + 1])):
+            j = np.uint64(bf_idx[s])
+            dx, dy, dz, r = pair_vector(xb, b, x, j, per)
             acc += m * kernel_value(W, r, h)
         out[b] = acc

@@ -47,19 +47,20 @@ def _jacobi_diagonal(x, rho, mu, xb, ff_start, ff_idx, ff_f, fb_start, fb_idx, f
                      out):
     """Preconditioner: 1 + dt times the diagonal of the pair (Morris) Laplacian with the same
     mu, which has the scale of the diagonal of dt G^T mu G / m."""
+    per = (period[0], period[1], period[2])  # a tuple: no reference counting per pair
     eps2 = 0.01 * h * h
     for i in prange(x.shape[0]):
         acc = 0.0
-        for s in range(ff_start[i], ff_start[i + 1]):
-            j = ff_idx[s]
-            if j == i:
+        for s in range(np.uint64(ff_start[i]), np.uint64(ff_start[i + 1])):
+            j = np.uint64(ff_idx[s])
+            if j == np.uint64(i):
                 continue
-            dx, dy, dz = pair_offset(x[i, 0], x[i, 1], x[i, 2], x, j, period)
+            dx, dy, dz = pair_offset(x[i, 0], x[i, 1], x[i, 2], x, j, per)
             r2 = dx * dx + dy * dy + dz * dz
             acc -= m * (mu[i] + mu[j]) / (rho[i] * rho[j]) * ff_f[s] * r2 / (r2 + eps2)
-        for s in range(fb_start[i], fb_start[i + 1]):
-            b = fb_idx[s]
-            dx, dy, dz = pair_offset(x[i, 0], x[i, 1], x[i, 2], xb, b, period)
+        for s in range(np.uint64(fb_start[i]), np.uint64(fb_start[i + 1])):
+            b = np.uint64(fb_idx[s])
+            dx, dy, dz = pair_offset(x[i, 0], x[i, 1], x[i, 2], xb, b, per)
             r2 = dx * dx + dy * dy + dz * dz
             acc -= wall * 4.0 * vol_b[b] * mu[i] / rho[i] * fb_f[s] * r2 / (r2 + eps2)
         out[i] = 1.0 + dt * acc
