@@ -12,7 +12,9 @@ Numba threads), the same box, lattice, particle count, fixed time step, kernel s
 (2 spacings), rest density, and the same density tolerances: the average density error
 of the pressure solve and the average density change per step of the divergence solve
 are both bounded by ``--eta`` (SPlisHSPlasH's maxError = maxErrorV = 100 eta percent),
-with at least 2 pressure iterations; the implicit viscosity solves (the column scenes) stop
+with SPlisHSPlasH's iteration bounds: at least 2 pressure iterations and at least
+``--divergence-min-iterations`` (1, SPlisHSPlasH's fixed minimum; rheosph's default is 2)
+divergence iterations; the implicit viscosity solves (the column scenes) stop
 at the same relative CG residual ``--viscosity-tolerance`` (default 0.01, SPlisHSPlasH's
 viscoMaxError default; rheosph's own default is 1e-6). The time per step is wall-clock over steps 2..n
 (the first step, Numba's cache load or SPlisHSPlasH's boundary set-up, is left out and
@@ -81,7 +83,7 @@ DEFAULT_UNTIL = {"column": 0.75, "dam": 0.3}
 
 # ----------------------------------------------------------------------------- rheosph child
 
-def rheosph_child(spec: dict, until: float, eta: float, viscosity_tolerance: float) -> dict:
+def rheosph_child(spec: dict, until: float, eta: float, viscosity_tolerance: float, div_min: int) -> dict:
     """Run one rheosph simulation in this process; return its measurements."""
     import numpy as np
 
@@ -89,7 +91,8 @@ def rheosph_child(spec: dict, until: float, eta: float, viscosity_tolerance: flo
 
     overrides = list(spec["overrides"]) + [
         "time.mode=fixed", f"time.dt={spec['dt']!r}", f"time.end={until!r}", f"pressure.eta={eta!r}",
-        "pressure.min_iterations=2", f"viscosity.tolerance={viscosity_tolerance!r}"]
+        "pressure.min_iterations=2", f"pressure.divergence_min_iterations={div_min}",
+        f"viscosity.tolerance={viscosity_tolerance!r}"]
     sim = Simulation(load_scene(spec["rheosph"], overrides=overrides))
     t0 = time.perf_counter()
     sim.step()
@@ -115,9 +118,10 @@ def rheosph_child(spec: dict, until: float, eta: float, viscosity_tolerance: flo
     }
 
 
-def run_rheosph(spec_name: str, until: float, eta: float, viscosity_tolerance: float) -> dict:
+def run_rheosph(spec_name: str, until: float, eta: float, viscosity_tolerance: float, div_min: int) -> dict:
     out = subprocess.run([sys.executable, __file__, "--child", spec_name, "--until", repr(until), "--eta", repr(eta),
-                          "--viscosity-tolerance", repr(viscosity_tolerance)], capture_output=True, text=True)
+                          "--viscosity-tolerance", repr(viscosity_tolerance), "--divergence-min-iterations",
+                          str(div_min)], capture_output=True, text=True)
     if out.returncode != 0:
         raise RuntimeError(f"rheosph run {spec_name} failed:\n{out.stderr[-3000:]}")
     return json.loads(out.stdout.strip().splitlines()[-1])
@@ -197,11 +201,14 @@ def main(argv=None) -> int:
     ap.add_argument("--eta", type=float, default=1e-3, help="density tolerance of both codes (relative)")
     ap.add_argument("--viscosity-tolerance", type=float, default=0.01,
                     help="relative CG residual of both implicit viscosity solves")
+    ap.add_argument("--divergence-min-iterations", type=int, default=1,
+                    help="rheosph's least divergence iterations (SPlisHSPlasH: 1; rheosph's default: 2)")
     ap.add_argument("--json", type=Path, help="write every run to this file")
     ap.add_argument("--child", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.child:
-        print(json.dumps(rheosph_child(SCENES[args.child], args.until, args.eta, args.viscosity_tolerance)))
+        print(json.dumps(rheosph_child(SCENES[args.child], args.until, args.eta, args.viscosity_tolerance,
+                                       args.divergence_min_iterations)))
         return 0
     try:
         _splash.splash_env(_splash.splash_python())
@@ -215,7 +222,8 @@ def main(argv=None) -> int:
             until = args.until or DEFAULT_UNTIL[name.split("-")[0]]
             runs = {"rheosph": [], "SPlisHSPlasH": []}
             for rep in range(args.repeats):
-                runs["rheosph"].append(run_rheosph(name, until, args.eta, args.viscosity_tolerance))
+                runs["rheosph"].append(run_rheosph(name, until, args.eta, args.viscosity_tolerance,
+                                                   args.divergence_min_iterations))
                 runs["SPlisHSPlasH"].append(run_splash(spec, until, args.eta, args.viscosity_tolerance,
                                                        Path(tmp) / name))
                 print(f"{name} round {rep + 1}: rheosph {runs['rheosph'][-1]['ms_per_step']:.1f} ms/step, "

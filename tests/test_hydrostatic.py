@@ -92,3 +92,18 @@ def test_dam_break_stays_in_container():
     assert max(outside) == 0
     eta = scene.pressure.eta
     assert max(st.density_error_avg for st in sim.stats) <= eta
+
+
+def test_divergence_minimum_is_its_own_setting():
+    """pressure.divergence_min_iterations bounds the divergence solve only: with 1 (as in
+    SPlisHSPlasH) a tank at rest needs a single divergence update on some steps, while the
+    density solve keeps its own minimum of 2; unset, both solves make at least 2."""
+    s, H, L = 0.04, 0.3, 0.24
+    runs = {}
+    for key, extra in (("default", {}), ("one", {"divergence_min_iterations": 1})):
+        sim = Simulation(tank(s, H, L, time={"mode": "fixed", "dt": 2e-3, "end": 0.1}, pressure=extra))
+        sim.run()
+        runs[key] = sim.stats
+    assert min(st.divergence_iterations for st in runs["default"]) >= 2
+    assert min(st.divergence_iterations for st in runs["one"]) == 1
+    assert min(st.pressure_iterations for st in runs["one"]) >= 2

@@ -205,6 +205,10 @@ def test_error_negative_radius_and_other_ranges():
     assert "fluid: must have at least 1 entry" in scene_error(minimal(fluid=[]))
     assert "pressure.max_iterations: must be >= pressure.min_iterations" in scene_error(
         minimal(), ["pressure.min_iterations=10", "pressure.max_iterations=5"])
+    assert "pressure.divergence_min_iterations: must be <= pressure.max_iterations (= 5)" in scene_error(
+        minimal(), ["pressure.max_iterations=5", "pressure.divergence_min_iterations=6"])
+    assert "pressure.divergence_min_iterations: must be >= 1" in scene_error(
+        minimal(), ["pressure.divergence_min_iterations=0"])
     # several problems: one line each
     msg = scene_error(minimal(), ["time.cfl=0", "output.interval=-1"])
     assert len(msg.splitlines()) == 3

@@ -99,7 +99,8 @@ class Simulation:
         if scene.solver == "explicit":
             pressure = EquationOfState(rho_wall, pr.stiffness)
         else:
-            pressure = PressureProjection(rho_wall, pr.eta, pr.min_iterations, pr.max_iterations, pr.warm_start)
+            pressure = PressureProjection(rho_wall, pr.eta, pr.min_iterations, pr.max_iterations, pr.warm_start,
+                                          divergence_min_iterations=pr.divergence_min_iterations)
         vc = scene.viscosity
         implicit = scene.solver == "implicit" and (
             vc.method == "implicit" or (vc.method == "auto" and mat.rheology is not None))

@@ -108,6 +108,8 @@ class PressureProjection:
     min_iterations, max_iterations : int
         Bounds on the number of velocity updates per solve (paper: at least 2), for the
         density and the divergence solve alike.
+    divergence_min_iterations : int or None
+        Least number of updates of the divergence solve (None: ``min_iterations``).
     warm_start : bool
         Start the density solve from ``warm_start_factor`` times the previous step's
         stiffness (kept per particle, re-sorted with the particles by ``permute``) when the
@@ -123,11 +125,13 @@ class PressureProjection:
     """
 
     def __init__(self, rho_wall_static, eta=1e-3, min_iterations=2, max_iterations=100, warm_start=False,
-                 warm_start_factor=0.5, divergence=True, wall_coverage=0.08):
+                 warm_start_factor=0.5, divergence=True, wall_coverage=0.08, divergence_min_iterations=None):
         self.rho_wall_static = np.ascontiguousarray(rho_wall_static, dtype=np.float64)
         self.eta = float(eta)
         self.min_iterations = int(min_iterations)
         self.max_iterations = int(max_iterations)
+        self.divergence_min_iterations = self.min_iterations if divergence_min_iterations is None \
+            else int(divergence_min_iterations)
         self.warm_start = bool(warm_start)
         self.warm_start_factor = float(warm_start_factor)
         self.divergence = bool(divergence)
@@ -207,7 +211,7 @@ class PressureProjection:
         self.pi_wall[self._kept] = 0.0
         self.pi_wall[self._active] = pi[nf:]
 
-    def _iterate(self, d, v, rho, density, dt, rho0, pi, known=False):
+    def _iterate(self, d, v, rho, density, dt, rho0, pi, min_iterations, known=False):
         """Jacobi iterations; ``known``: self._drho already holds D v (first evaluation skipped)."""
         nf = d.n
         ntot = self._m
@@ -220,7 +224,7 @@ class PressureProjection:
             known = False
             avg = _stiffness_increment(rho, drho, inv_diag, dt, rho0, nf, density, err, dpi) / max(nf, 1)
             converged = avg <= self.eta
-            if (converged and it >= self.min_iterations) or it >= self.max_iterations:
+            if (converged and it >= min_iterations) or it >= self.max_iterations:
                 break
             pi += dpi
             _add_scaled(v, dt, self._accel(d, dpi))
@@ -233,7 +237,7 @@ class PressureProjection:
         ntot = self._m
         pi = self._pi_div[:ntot]
         pi[:] = 0.0
-        res = self._iterate(d, v, self._rho[:ntot], False, dt, rho0, pi)
+        res = self._iterate(d, v, self._rho[:ntot], False, dt, rho0, pi, self.divergence_min_iterations)
         self._divergence_step = True  # self._drho holds D v of the final v
         return res
 
@@ -261,7 +265,7 @@ class PressureProjection:
         self._divergence_step = False
         if warm:
             self._warm_start(d, v, dt, pi)
-        res = self._iterate(d, v, self._rho[:ntot], True, dt, rho0, pi, known)
+        res = self._iterate(d, v, self._rho[:ntot], True, dt, rho0, pi, self.min_iterations, known)
         self._last_iterations = res.iterations
         self._keep(d, pi)
         # The pressure is the multiplier of the whole step's velocity correction: the

@@ -496,6 +496,10 @@ class PressureConfig(_Model):
     min_iterations: int = _field(2, "Minimum number of iterations", unit="1", ge=1)
     max_iterations: int = _field(
         100, "Maximum number of iterations; >= min_iterations", unit="1", ge=1, le=10000)
+    divergence_min_iterations: int | None = _field(
+        None, "Minimum number of iterations of the divergence solve (unset: min_iterations; "
+        "SPlisHSPlasH's DFSPH makes at least 1, which saves two sweeps a step but leaves more "
+        "velocity noise in a tank at rest)", unit="1", ge=1, le=10000)
     stiffness: float = _field(
         1e4, "Explicit solver (solver = \"explicit\"): stiffness k of the equation of state "
         "p = k (rho - rho0) (paper Eq. 7); the speed of sound is sqrt(k)", unit="m^2/s^2", gt=0,
@@ -515,6 +519,15 @@ class PressureConfig(_Model):
         if lo is not None and value < lo:
             raise PydanticCustomError(
                 "iter_order", "must be >= pressure.min_iterations (= {lo})", {"lo": lo})
+        return value
+
+    @field_validator("divergence_min_iterations")
+    @classmethod
+    def _divergence_min_below_max(cls, value, info: ValidationInfo):
+        hi = info.data.get("max_iterations")
+        if value is not None and hi is not None and value > hi:
+            raise PydanticCustomError(
+                "iter_order", "must be <= pressure.max_iterations (= {hi})", {"hi": hi})
         return value
 
 
