@@ -145,3 +145,34 @@ def test_implicit_is_stable_where_explicit_blows_up():
     assert abs(vi.mean() - ve.mean()) < 0.1 * ve.mean()
     zi, ze = implicit.particles.x[:, 2], explicit.particles.x[:, 2]
     assert abs(zi.mean() - ze.mean()) < 0.01 * ze.mean()
+
+
+def test_newtonian_shear_rate_is_computed_for_the_steps_that_are_read():
+    """Explicit Newtonian water: the shear rate feeds nothing in the step, so a run computes
+    it only after steps some callback wants to read (and after the last one). Where it is
+    computed it equals that of a run that computes it every step; the motion is the same."""
+
+    class Every:  # no wants_fields: read after every step
+        def __init__(self):
+            self.seen = []
+
+        def __call__(self, sim, st):
+            self.seen.append(sim.particles.gamma_dot.copy())
+
+    class Sometimes(Every):
+        def wants_fields(self, t):
+            return len(self.seen) % 4 == 3
+
+    overrides = ["particles.spacing=0.04", "time.mode=fixed", "time.dt=0.002", "time.end=0.1"]
+    every, sometimes = Every(), Sometimes()
+    a = Simulation(load_scene("default", overrides=overrides)).run(callbacks=[every])
+    b = Simulation(load_scene("default", overrides=overrides)).run(callbacks=[sometimes])
+    assert not a.implicit_viscosity and a.particles.n == 1000
+    np.testing.assert_array_equal(a.particles.x, b.particles.x)
+    n = len(every.seen)
+    assert n == 50 and np.abs(every.seen[10]).max() > 0.5
+    for k in range(n):
+        if k % 4 == 3 or k == n - 1:
+            np.testing.assert_array_equal(sometimes.seen[k], every.seen[k])
+        else:  # not computed: still the value of an earlier step
+            assert not np.array_equal(sometimes.seen[k], every.seen[k])

@@ -139,9 +139,12 @@ class Simulation:
         """Size of the next step [s]."""
         return self._dt
 
-    def step(self):
-        """Advance one step; return its StepStats. Raises SimulationError on failure."""
-        st = self._stepper.step(self.particles, self._dt, self.step_count, self.time)
+    def step(self, shear_rate: bool = True):
+        """Advance one step; return its StepStats. Raises SimulationError on failure.
+
+        ``shear_rate=False`` lets a step whose physics does not need the shear rate (a
+        Newtonian fluid with explicit viscosity) leave ``particles.gamma_dot`` as it was."""
+        st = self._stepper.step(self.particles, self._dt, self.step_count, self.time, shear_rate)
         self.time = st.t
         self.step_count += 1
         self.stats.append(st)
@@ -155,13 +158,23 @@ class Simulation:
 
         Each ``callback(sim, stats)`` is called after every step. In adaptive mode the
         last step is shortened to land on ``until``.
+
+        A callback may have a method ``wants_fields(t) -> bool``: whether it reads the
+        particle fields after a step that ends at simulated time t [s]. A field that costs
+        a sweep of its own and feeds nothing in the step (the shear rate of a Newtonian
+        fluid under explicit viscosity) is then computed only on the steps some callback
+        wants, and on the last step of the run; a callback without the method is taken to
+        read the fields after every step.
         """
         end = float(self.scene.time.end if until is None else until)
         tol = 1e-9 * max(self._dt, 1e-12)
         while self.time < end - tol:
             if not self._fixed and self.time + self._dt > end:
                 self._dt = end - self.time
-            st = self.step()
+            t_next = self.time + self._dt
+            shear = t_next >= end - tol or any(
+                cb.wants_fields(t_next) if hasattr(cb, "wants_fields") else True for cb in callbacks)
+            st = self.step(shear_rate=shear)
             for cb in callbacks:
                 cb(self, st)
         return self

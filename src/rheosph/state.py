@@ -28,7 +28,8 @@ FLUID_FIELDS = (
     FieldSpec("rho", 1, "kg/m^3", "density", "summation density at the start of the last step"),
     FieldSpec("p", 1, "Pa", "pressure", "pressure of the last projection (rho * sum of k_i); warm start"),
     FieldSpec("mu", 1, "Pa s", "viscosity", "dynamic viscosity used in the last step"),
-    FieldSpec("gamma_dot", 1, "1/s", "shear_rate", "shear rate sqrt(gamma:gamma) of the last step"),
+    FieldSpec("gamma_dot", 1, "1/s", "shear_rate", "shear rate sqrt(gamma:gamma) of the last step that "
+              "computed it (every step, except a Newtonian explicit step nobody reads: Simulation.run)"),
 )
 
 

@@ -151,7 +151,7 @@ class Stepper:
     pressure : pressure solver with ``prepare(d, rho, alpha, rho0)``, ``solve(d, rho, v, p, dt, rho0)``,
         ``permute(order)`` (called when the particles are re-sorted)
         and, when its ``divergence`` is set, ``solve_divergence(d, v, dt, rho0)``
-    viscosity : viscosity solver with ``apply(d, v, rho, mu, gamma_dot, dt)``
+    viscosity : viscosity solver with ``apply(d, v, rho, mu, gamma_dot, dt, shear_rate)``
     domain : (lo, hi, periodic) for the failure checks
     sort_every : int, least number of steps between Z-order re-sorts (0 = never); a re-sort
         waits for a step that searches the cells anyway
@@ -195,8 +195,10 @@ class Stepper:
         state.rho[:] = rho
         return d
 
-    def step(self, state, dt: float, index: int, t: float) -> StepStats:
-        """Advance ``state`` in place from time t to t + dt [s]; return the step's statistics."""
+    def step(self, state, dt: float, index: int, t: float, shear_rate: bool = True) -> StepStats:
+        """Advance ``state`` in place from time t to t + dt [s]; return the step's statistics.
+        ``shear_rate=False``: ``state.gamma_dot`` need not be updated where the step does
+        not use it (see ``ExplicitViscosity.apply``)."""
         w0 = time.perf_counter()
         timings = {}
 
@@ -237,7 +239,7 @@ class Stepper:
         timings["pressure"] = w3 - w2
 
         # --- viscosity (Sec. 5): v** -> v(t + dt)
-        vis_it, vis_res = self.viscosity.apply(d, state.v, state.rho, state.mu, state.gamma_dot, dt)
+        vis_it, vis_res = self.viscosity.apply(d, state.v, state.rho, state.mu, state.gamma_dot, dt, shear_rate)
         w4 = time.perf_counter()
         timings["viscosity"] = w4 - w3
 

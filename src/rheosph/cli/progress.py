@@ -116,6 +116,10 @@ class RunMonitor:
         w = self.wall_time
         return self.n * self.steps / w if w > 0 else math.nan
 
+    def wants_fields(self, t: float) -> bool:
+        """The monitor reads no particle field (see ``Simulation.run``)."""
+        return False
+
     def __call__(self, sim, stats) -> None:
         """After each step: add ``stats`` to the totals; redraw if the last redraw is old enough."""
         row = stats.to_row()

@@ -43,6 +43,10 @@ class StatsWriter:
         self.columns: list[str] | None = None
         self.rows = 0
 
+    def wants_fields(self, t: float) -> bool:
+        """The writer reads no particle field (see ``Simulation.run``)."""
+        return False
+
     def __call__(self, sim, stats) -> None:
         """Write the row of ``stats`` (a ``StepStats``); ``sim`` is unused."""
         self.write_row(stats.to_row())

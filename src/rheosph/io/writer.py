@@ -147,6 +147,13 @@ class FrameWriter:
         self._k = 1
         self.write_frame(sim)
 
+    def wants_fields(self, t: float) -> bool:
+        """Whether a step ending at simulated time ``t`` [s] will be followed by a frame (see
+        ``Simulation.run``: fields that cost a sweep of their own are computed for it)."""
+        if self._t0 is None or self.interval == 0.0:
+            return True
+        return t >= self.next_time - 1e-9 * self.interval
+
     def __call__(self, sim, stats=None) -> None:
         """After a step: write a frame if ``sim.time`` reached the next output time."""
         if self._t0 is None:

@@ -66,16 +66,22 @@ class ExplicitViscosity:
             self._acc = np.zeros((n, 3))
             self._n = n
 
-    def apply(self, d, v, rho, mu, gamma_dot, dt):
+    def apply(self, d, v, rho, mu, gamma_dot, dt, shear_rate=True):
         """Update ``v`` in place; write the shear rate ``gamma_dot`` [1/s] in place.
 
-        Returns ``(iterations, residual)`` = (0, 0.0): nothing is solved.
+        ``shear_rate=False``: where the step itself does not need the shear rate (a
+        constant viscosity with the Laplacian form) ``gamma_dot`` is left as it is, which
+        saves a sweep over the pairs; the caller asks for it on the steps whose fields are
+        read. Returns ``(iterations, residual)`` = (0, 0.0): nothing is solved.
         """
         self._scratch(d.n)
-        strain_rate(d.x, v, rho, d.xb, *d.fluid_factor_lists, d.m, d.vol_b, self.wall, d.period, self._gamma)
         if self._gamma.shape[1] == 1:
-            gamma_dot[:] = self._gamma[:, 0]
+            if shear_rate:
+                strain_rate(d.x, v, rho, d.xb, *d.fluid_factor_lists, d.m, d.vol_b, self.wall, d.period,
+                            self._gamma)
+                gamma_dot[:] = self._gamma[:, 0]
         else:
+            strain_rate(d.x, v, rho, d.xb, *d.fluid_factor_lists, d.m, d.vol_b, self.wall, d.period, self._gamma)
             stress_from_strain(self._gamma, mu, self._sigma, gamma_dot)
         if self.model is not None:
             mu[:] = self.dynamic_factor * self.model.viscosity(gamma_dot)

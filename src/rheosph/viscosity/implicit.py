@@ -180,9 +180,10 @@ class ImplicitViscosity:
         gamma_dot[:] = self._gamma[:, 0]
         mu[:] = self.dynamic_factor * self.model.viscosity(gamma_dot)
 
-    def apply(self, d, v, rho, mu, gamma_dot, dt):
+    def apply(self, d, v, rho, mu, gamma_dot, dt, shear_rate=True):
         """Replace ``v`` (v**, N x 3) [m/s] by v(t + dt) in place; write ``mu`` [Pa s] and
-        ``gamma_dot`` [1/s] of the last Picard update (from v** with one update). Returns (CG iterations summed over the Picard updates, final
+        ``gamma_dot`` [1/s] of the last Picard update (from v** with one update; the solve
+        needs it, so ``shear_rate`` is ignored). Returns (CG iterations summed over the Picard updates, final
         relative residual)."""
         n = d.n
         self._scratch(n)
