@@ -87,15 +87,6 @@ def _stiffness_increment(rho, drho, inv_diag, dt, rho0, nf, density, err, dpi):
     return total
 
 
-@njit(**PARALLEL)
-def _add_scaled(v, dt, acc):
-    """v += dt acc for (N,3) arrays."""
-    for k in prange(v.shape[0]):
-        v[k, 0] += dt * acc[k, 0]
-        v[k, 1] += dt * acc[k, 1]
-        v[k, 2] += dt * acc[k, 2]
-
-
 class PressureProjection:
     """Algorithm 1 with a per-particle stiffness on the fluid and on the wall particles.
 
@@ -161,7 +152,6 @@ class PressureProjection:
             self._cap = max(ntot + ntot // 8, self._cap)
             for name in ("_pi", "_dpi", "_drho", "_err", "_rho", "_inv_diag", "_pi_div", "_diag_b"):
                 setattr(self, name, np.zeros(self._cap))
-            self._acc = np.zeros((nf, 3))
             if self.warm_start and self._warm.shape[0] != nf:
                 self._warm = np.zeros(nf)
             self._n = nf
@@ -187,11 +177,11 @@ class PressureProjection:
         out[self._kept] = 0.0
         out[self._active] = (self.pi_wall[self._active] + self._pi_div[nf:ntot]) * self._rho[nf:ntot] ** 2
 
-    def _accel(self, d, pi):
+    def _update(self, d, v, dt, pi):
+        """v -= dt D^T pi: the velocity correction of stiffness ``pi`` (fluid and wall rows), in one pass."""
         nf = d.n
-        pressure_accel_walls(d.x, pi[:nf], pi[nf:], d.xb, *d.fluid_factor_lists, d.m, d.psi_b, d.period,
-                             self._acc)
-        return self._acc
+        pressure_accel_walls(d.x, pi[:nf], pi[nf:], d.xb, *d.fluid_factor_lists, d.m, d.psi_b, d.period, v,
+                             dt, True)
 
     def _warm_start(self, d, v, dt, pi):
         """pi = factor * (last step's fluid and wall stiffness), rows not taking part left at
@@ -200,7 +190,7 @@ class PressureProjection:
         pi[:nf] = self.warm_start_factor * self._warm
         pi[nf:] = self.warm_start_factor * self.pi_wall[self._active]
         pi[self._inv_diag[:ntot] == 0.0] = 0.0
-        _add_scaled(v, dt, self._accel(d, pi))
+        self._update(d, v, dt, pi)
 
     def _keep(self, d, pi):
         """Store the density solve's stiffness: per fluid particle (warm start only) and per
@@ -227,7 +217,7 @@ class PressureProjection:
             if (converged and it >= min_iterations) or it >= self.max_iterations:
                 break
             pi += dpi
-            _add_scaled(v, dt, self._accel(d, dpi))
+            self._update(d, v, dt, dpi)
             it += 1
         return ProjectionResult(it, avg, float(err[:nf].max()) if nf else 0.0, converged)
 

@@ -96,8 +96,10 @@ def add_divergence_of_uniform(x, xb, fb_start, fb_idx, fb_f, bf_start, bf_idx, b
 
 @njit(**PARALLEL)
 def pressure_accel_walls(x, pi_f, pi_b, xb, ff_start, ff_idx, ff_f, fb_start, fb_idx, fb_f, m, psi_b, period,
-                         out):
-    """a = -D^T pi [m/s^2] (see the module docstring), with the pair factors of ``divergence_all``."""
+                         out, scale=1.0, accumulate=False):
+    """a = -D^T pi [m/s^2] (see the module docstring), with the pair factors of ``divergence_all``.
+
+    Writes ``out = scale * a``, or adds it (``accumulate``): v += dt a in the same pass."""
     per = (period[0], period[1], period[2])  # a tuple: no reference counting per pair
     n = x.shape[0]
     for k in prange(n):
@@ -122,9 +124,14 @@ def pressure_accel_walls(x, pi_f, pi_b, xb, ff_start, ff_idx, ff_f, fb_start, fb
             ax += f * dx
             ay += f * dy
             az += f * dz
-        out[k, 0] = ax
-        out[k, 1] = ay
-        out[k, 2] = az
+        if accumulate:
+            out[k, 0] += scale * ax
+            out[k, 1] += scale * ay
+            out[k, 2] += scale * az
+        else:
+            out[k, 0] = scale * ax
+            out[k, 1] = scale * ay
+            out[k, 2] = scale * az
 
 
 @njit(**PARALLEL)
