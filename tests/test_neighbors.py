@@ -24,6 +24,23 @@ def test_random_matches_brute_force(periodic):
     assert nl.idx.shape[0] == sum(len(r) for r in ref)
 
 
+@pytest.mark.parametrize("periodic", [(False, False, False), (False, False, True)])
+def test_crowded_rows_match_brute_force(periodic):
+    """About 100 neighbours per point, more than a scratch row holds (64): those rows are
+    rescanned straight into the lists; self excluded; with and without a periodic axis."""
+    rng = np.random.default_rng(4)
+    lo, hi = np.zeros(3), np.array([0.9, 0.9, 0.9])
+    x = rng.uniform(lo, hi, size=(2500, 3))
+    h = 0.2
+    grid = Grid.build(lo, hi, h, periodic)
+    nl = query(x, x, bin_points(x, grid), grid, h, exclude_self=True)
+    ref = brute_force(x, x, h, period=grid.period)
+    counts = np.diff(nl.start)
+    assert counts.max() > 64 and counts.min() <= 64
+    for i, (a, b) in enumerate(zip(_as_sets(nl), ref)):
+        np.testing.assert_array_equal(a, b[b != i])
+
+
 def test_two_sets_with_walls_and_points_outside_domain():
     rng = np.random.default_rng(2)
     lo, hi = np.zeros(3), np.ones(3)

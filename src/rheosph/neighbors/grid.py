@@ -219,6 +219,33 @@ def _scan(i, xq, xs_sorted, start, order, lo, cell, dims, period, r2max, exclude
     return cnt
 
 
+@njit(**DEVICE)
+def _scan_bounded(i, xq, xs_sorted, start, order, lo, cell, dims, r2max, exclude_self, out, pos, cap):
+    """``_scan`` for a grid without periodic axes: the 3 x 3 columns around the query's cell
+    clipped to the grid, each one run of 3 cells; no wrap tests in the candidate loop."""
+    cx = _cell_coord(xq[i, 0], lo[0], cell[0], dims[0])
+    cy = _cell_coord(xq[i, 1], lo[1], cell[1], dims[1])
+    cz = _cell_coord(xq[i, 2], lo[2], cell[2], dims[2])
+    qx = xq[i, 0]
+    qy = xq[i, 1]
+    qz = xq[i, 2]
+    z0 = max(cz - 1, 0)
+    z1 = min(cz + 1, dims[2] - 1) + 1
+    cnt = 0
+    for ax in range(max(cx - 1, 0), min(cx + 1, dims[0] - 1) + 1):
+        for ay in range(max(cy - 1, 0), min(cy + 1, dims[1] - 1) + 1):
+            column = (ax * dims[1] + ay) * dims[2]
+            for s in range(np.uint64(start[column + z0]), np.uint64(start[column + z1])):
+                dx = qx - xs_sorted[s, 0]
+                dy = qy - xs_sorted[s, 1]
+                dz = qz - xs_sorted[s, 2]
+                j = order[s]
+                if cnt < cap:
+                    out[pos + cnt] = j
+                cnt += (dx * dx + dy * dy + dz * dz < r2max) and not (exclude_self and j == i)
+    return cnt
+
+
 @njit(**PARALLEL)
 def _query(xq, xs_sorted, start, order, lo, cell, dims, period, radius, exclude_self, capacity, width, chunk):
     """One distance test per candidate pair: queries are scanned a chunk at a time into a
@@ -228,6 +255,7 @@ def _query(xq, xs_sorted, start, order, lo, cell, dims, period, radius, exclude_
     sources in cell order (``CellIndex.points``)."""
     n = xq.shape[0]
     r2max = radius * radius
+    periodic = period[0] > 0.0 or period[1] > 0.0 or period[2] > 0.0
     nbr_start = np.empty(n + 1, dtype=np.int64)
     nbr_start[0] = 0
     idx = np.empty(max(capacity, 1), dtype=np.int32)
@@ -236,8 +264,12 @@ def _query(xq, xs_sorted, start, order, lo, cell, dims, period, radius, exclude_
     for c0 in range(0, n, chunk):
         m = min(chunk, n - c0)
         for t in prange(m):
-            counts[t] = _scan(c0 + t, xq, xs_sorted, start, order, lo, cell, dims, period, r2max, exclude_self,
-                              scratch, t * width, width)
+            if periodic:
+                counts[t] = _scan(c0 + t, xq, xs_sorted, start, order, lo, cell, dims, period, r2max,
+                                  exclude_self, scratch, t * width, width)
+            else:
+                counts[t] = _scan_bounded(c0 + t, xq, xs_sorted, start, order, lo, cell, dims, r2max,
+                                          exclude_self, scratch, t * width, width)
         for t in range(m):
             nbr_start[c0 + t + 1] = nbr_start[c0 + t] + counts[t]
         total = nbr_start[c0 + m]
@@ -252,8 +284,10 @@ def _query(xq, xs_sorted, start, order, lo, cell, dims, period, radius, exclude_
             if k <= width:
                 for q in range(k):
                     idx[p + q] = scratch[t * width + q]
-            else:
+            elif periodic:
                 _scan(i, xq, xs_sorted, start, order, lo, cell, dims, period, r2max, exclude_self, idx, p, k)
+            else:
+                _scan_bounded(i, xq, xs_sorted, start, order, lo, cell, dims, r2max, exclude_self, idx, p, k)
     return nbr_start, idx
 
 
