@@ -94,6 +94,15 @@ def test_active_transpose_matches_a_search_from_the_sources():
     ref = brute_force(walls[active], fluid, h)
     got = _as_sets(bf)
     assert all(np.array_equal(a, b) for a, b in zip(got, ref))
+    # a kept work array gives the same, and is all -1 again after each call
+    work = np.full(walls.shape[0], -1, dtype=np.int64)
+    for lists in (fb, query(fluid[:300], walls, bin_points(walls, grid), grid, h), fb):
+        again = active_transpose(lists, walls.shape[0], work)
+        fresh = active_transpose(lists, walls.shape[0])
+        for a, b in zip((again[0], again[1].idx, again[2].start, again[2].idx),
+                        (fresh[0], fresh[1].idx, fresh[2].start, fresh[2].idx)):
+            np.testing.assert_array_equal(a, b)
+        assert np.all(work == -1)
 
 
 def test_max_relative_displacement_ignores_common_motion():

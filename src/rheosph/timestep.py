@@ -52,6 +52,7 @@ class NeighborSearch:
         self.min_lifetime = float(min_lifetime)
         self.xb = np.ascontiguousarray(xb, dtype=np.float64).reshape(-1, 3)
         self.boundary_cells = bin_points(self.xb, self.grid_exact)
+        self._transpose_work = np.full(self.xb.shape[0], -1, dtype=np.int64)  # see active_transpose
         self._pairs = {"ff": 0, "fb": 0}  # last pair counts: the next query's capacity
         self._verlet = None  # (lists, skin they were searched with)
         self._x_ref = None
@@ -111,7 +112,7 @@ class NeighborSearch:
             self._x_prev[:] = x
         fb = query(x, self.xb, self.boundary_cells, self.grid_exact, self.h, capacity=self._capacity("fb"))
         self._pairs["fb"] = fb.idx.shape[0]
-        active, fb, bf = active_transpose(fb, self.xb.shape[0])
+        active, fb, bf = active_transpose(fb, self.xb.shape[0], self._transpose_work)
         return self._verlet[0], fb, bf, active
 
     @property

@@ -336,43 +336,51 @@ def query(xq: np.ndarray, xs: np.ndarray, cells: CellIndex, grid: Grid, radius: 
 
 
 @njit(**SERIAL)
-def _active_transpose(start, idx, n_sources):
+def _active_transpose(start, idx, local):
+    """``local``: (n_sources,) all -1 on entry, and again on return (so a caller can keep it:
+    the work is O(pairs + K log K), nothing per source)."""
     n = start.shape[0] - 1
-    count = np.zeros(n_sources, dtype=np.int64)
-    for s in range(idx.shape[0]):
-        count[idx[s]] += 1
-    local = np.full(n_sources, -1, dtype=np.int64)
+    m = idx.shape[0]
+    seen = np.empty(m, dtype=np.int64)
     n_act = 0
-    for b in range(n_sources):
-        if count[b] > 0:
-            local[b] = n_act
+    for s in range(m):
+        b = idx[s]
+        if local[b] < 0:
+            local[b] = 0
+            seen[n_act] = b
             n_act += 1
-    active = np.empty(n_act, dtype=np.int64)
+    active = np.sort(seen[:n_act])
+    for k in range(n_act):
+        local[active[k]] = k
     t_start = np.zeros(n_act + 1, dtype=np.int64)
-    for b in range(n_sources):
-        k = local[b]
-        if k >= 0:
-            active[k] = b
-            t_start[k + 1] = t_start[k] + count[b]
+    for s in range(m):
+        t_start[local[idx[s]] + 1] += 1
+    for k in range(n_act):
+        t_start[k + 1] += t_start[k]
     fill = t_start[:-1].copy()
-    t_idx = np.empty(idx.shape[0], dtype=np.int32)
-    local_idx = np.empty(idx.shape[0], dtype=np.int32)
+    t_idx = np.empty(m, dtype=np.int32)
+    local_idx = np.empty(m, dtype=np.int32)
     for i in range(n):
         for s in range(start[i], start[i + 1]):
             k = local[idx[s]]
             local_idx[s] = k
             t_idx[fill[k]] = i
             fill[k] += 1
+    for k in range(n_act):
+        local[active[k]] = -1
     return active, local_idx, t_start, t_idx
 
 
-def active_transpose(lists: NeighborList, n_sources: int):
+def active_transpose(lists: NeighborList, n_sources: int, work: np.ndarray = None):
     """Restrict neighbour lists to the sources that occur in them, and transpose.
 
     Parameters
     ----------
     lists : NeighborList
         Neighbours (among ``n_sources`` source points) of each query point.
+    work : (n_sources,) int64 array of -1, optional
+        Scratch that a caller calling again and again keeps (it is -1 again on return), so
+        that a call costs nothing per source; allocated when omitted.
 
     Returns
     -------
@@ -384,10 +392,14 @@ def active_transpose(lists: NeighborList, n_sources: int):
         For each active source, the queries that list it, ascending: the source-to-query
         lists, equal as sets to a search from the active sources.
 
-    One O(pairs) pass; used so that static wall particles away from the fluid cost nothing
+    O(pairs) passes; used so that static wall particles away from the fluid cost nothing
     per step (the wall-to-fluid lists come from the fluid-to-wall ones).
     """
-    active, local_idx, t_start, t_idx = _active_transpose(lists.start, lists.idx, int(n_sources))
+    if work is None:
+        work = np.full(int(n_sources), -1, dtype=np.int64)
+    elif work.shape[0] != n_sources:
+        raise ValueError(f"work has {work.shape[0]} entries for {n_sources} sources")
+    active, local_idx, t_start, t_idx = _active_transpose(lists.start, lists.idx, work)
     return active, NeighborList(lists.start, local_idx), NeighborList(t_start, t_idx)
 
 

@@ -46,7 +46,8 @@ def _pair_factors(xq, start, idx, xs, h, dW, period, out):
 
 
 @njit(**PARALLEL)
-def _within_support(x, start, idx, m, h, W, dW, period, rho, gsum):
+def _support_counts(x, start, idx, h, period):
+    """Per row, how many pairs of the lists lie within h (CSR start of the kept lists)."""
     per = (period[0], period[1], period[2])  # a tuple: no reference counting per pair
     n = x.shape[0]
     h2 = h * h
@@ -59,10 +60,17 @@ def _within_support(x, start, idx, m, h, W, dW, period, rho, gsum):
             if dx * dx + dy * dy + dz * dz < h2:
                 c += 1
         counts[i + 1] = c
-    out_start = np.cumsum(counts)
-    out_idx = np.empty(out_start[n], dtype=np.int32)
-    out_f = np.empty(out_start[n], dtype=np.float32)
-    for i in prange(n):
+    return np.cumsum(counts)
+
+
+@njit(**PARALLEL)
+def _support_sums(x, start, idx, m, h, W, dW, period, filtered, out_start, out_idx, out_f, rho, gsum):
+    """Gradient factors, rho_i and the alpha sums of the pairs of the lists; ``filtered``:
+    only the pairs within h count, and they are copied to ``out_idx`` / ``out_f`` at
+    ``out_start`` (else every pair counts and ``out_f`` is indexed like ``idx``)."""
+    per = (period[0], period[1], period[2])  # a tuple: no reference counting per pair
+    h2 = h * h
+    for i in prange(x.shape[0]):
         q = out_start[i]
         r_i = 0.0
         gx = 0.0
@@ -73,42 +81,16 @@ def _within_support(x, start, idx, m, h, W, dW, period, rho, gsum):
             j = np.uint64(idx[s])
             dx, dy, dz = pair_offset(x[i, 0], x[i, 1], x[i, 2], x, j, per)
             r2 = dx * dx + dy * dy + dz * dz
-            if r2 < h2:
-                r = math.sqrt(r2)
-                f = _grad_factor(r, h, dW)
+            slot = s
+            if filtered:
+                if r2 >= h2:
+                    continue
                 out_idx[q] = j
-                out_f[q] = f
+                slot = np.uint64(q)
                 q += 1
-                r_i += m * kernel_value(W, r, h)
-                mf = m * f
-                gx += mf * dx
-                gy += mf * dy
-                gz += mf * dz
-                sq += mf * mf * r2
-        rho[i] = r_i
-        gsum[i, 0] = gx
-        gsum[i, 1] = gy
-        gsum[i, 2] = gz
-        gsum[i, 3] = sq
-    return out_start, out_idx, out_f
-
-
-@njit(**PARALLEL)
-def _support_sums(x, start, idx, m, h, W, dW, period, out_f, rho, gsum):
-    """The second pass of ``_within_support`` for lists that hold only pairs within h."""
-    per = (period[0], period[1], period[2])  # a tuple: no reference counting per pair
-    for i in prange(x.shape[0]):
-        r_i = 0.0
-        gx = 0.0
-        gy = 0.0
-        gz = 0.0
-        sq = 0.0
-        for s in range(np.uint64(start[i]), np.uint64(start[i + 1])):
-            dx, dy, dz = pair_offset(x[i, 0], x[i, 1], x[i, 2], x, np.uint64(idx[s]), per)
-            r2 = dx * dx + dy * dy + dz * dz
             r = math.sqrt(r2)
             f = _grad_factor(r, h, dW)
-            out_f[s] = f
+            out_f[slot] = f
             r_i += m * kernel_value(W, r, h)
             mf = m * f
             gx += mf * dx
@@ -140,11 +122,13 @@ def within_support(x, start, idx, m, h, W, dW, period, exact=False):
     rho = np.empty(n)
     gsum = np.empty((n, 4))
     if exact:
-        f = np.empty(idx.shape[0], dtype=np.float32)
-        _support_sums(x, start, idx, float(m), float(h), W, dW, period, f, rho, gsum)
-        return start, idx, f, rho, gsum
-    start, idx, f = _within_support(x, start, idx, float(m), float(h), W, dW, period, rho, gsum)
-    return start, idx, f, rho, gsum
+        out_start, out_idx = start, idx
+    else:
+        out_start = _support_counts(x, start, idx, float(h), period)
+        out_idx = np.empty(out_start[n], dtype=np.int32)
+    f = np.empty(out_idx.shape[0], dtype=np.float32)
+    _support_sums(x, start, idx, float(m), float(h), W, dW, period, not exact, out_start, out_idx, f, rho, gsum)
+    return out_start, out_idx, f, rho, gsum
 
 
 @njit(**PARALLEL)
