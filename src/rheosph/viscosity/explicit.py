@@ -75,14 +75,13 @@ class ExplicitViscosity:
         read. Returns ``(iterations, residual)`` = (0, 0.0): nothing is solved.
         """
         self._scratch(d.n)
-        if self._gamma.shape[1] == 1:
-            if shear_rate:
-                strain_rate(d.x, v, rho, d.xb, *d.fluid_factor_lists, d.m, d.vol_b, self.wall, d.period,
-                            self._gamma)
-                gamma_dot[:] = self._gamma[:, 0]
-        else:
+        tensor = self._gamma.shape[1] > 1  # the step itself uses the strain rate
+        if tensor or shear_rate:
             strain_rate(d.x, v, rho, d.xb, *d.fluid_factor_lists, d.m, d.vol_b, self.wall, d.period, self._gamma)
-            stress_from_strain(self._gamma, mu, self._sigma, gamma_dot)
+            if tensor:
+                stress_from_strain(self._gamma, mu, self._sigma, gamma_dot)
+            else:
+                gamma_dot[:] = self._gamma[:, 0]
         if self.model is not None:
             mu[:] = self.dynamic_factor * self.model.viscosity(gamma_dot)
             stress_from_strain(self._gamma, mu, self._sigma, gamma_dot)
