@@ -12,8 +12,9 @@ W(x_i - x_j) with respect to x_i is ``dW(r, h) * x_ij / r`` (zero at r = 0).
 from numba import njit
 
 from .._numba import DEVICE
-from .cubic_spline import cubic_W, cubic_dW
-from .wendland import wendland_W, wendland_dW
+from .cubic_spline import cubic_W, cubic_coefficients, cubic_dW
+from .polynomial import evaluate
+from .wendland import wendland_W, wendland_coefficients, wendland_dW
 
 #: name -> (W, dW); the scene's ``particles.kernel`` picks one
 KERNELS = {
@@ -46,6 +47,30 @@ def kernel_derivative(kid, r, h):
     return cubic_dW(r, h)
 
 
+@njit(**DEVICE)
+def _coefficients(kid, h):
+    if kid == 1:
+        return wendland_coefficients(h)
+    return cubic_coefficients(h)
+
+
+@njit(**DEVICE)
+def kernel_coefficients(W, dW, h):
+    """Coefficients for ``kernel_pair``: the value of kernel ``W`` and the derivative of
+    kernel ``dW`` (ids, see ``KERNEL_IDS``) at support radius h [m]. A pair pass computes
+    them once, outside its loops."""
+    cw = _coefficients(W, h)
+    cd = _coefficients(dW, h)
+    return (cw[0], cw[1], cw[2], cw[3], cd[4], cd[5], cd[6])
+
+
+@njit(**DEVICE)
+def kernel_pair(c, r):
+    """(W(r) [1/m^3], dW/dr(r) [1/m^4]) for coefficients ``c`` (``kernel_coefficients``):
+    one branch-free evaluation (``rheosph.kernels.polynomial``)."""
+    return evaluate(c, r)
+
+
 def kernel_id(name: str) -> int:
     """Integer id of a kernel name, for the operators."""
     get_kernel(name)
@@ -60,4 +85,5 @@ def get_kernel(name: str):
         raise ValueError(f"unknown kernel {name!r} (allowed: {', '.join(KERNELS)})") from None
 
 
-__all__ = ["KERNELS", "KERNEL_IDS", "get_kernel", "kernel_id", "kernel_value", "kernel_derivative", "cubic_W", "cubic_dW", "wendland_W", "wendland_dW"]
+__all__ = ["KERNELS", "KERNEL_IDS", "get_kernel", "kernel_id", "kernel_value", "kernel_derivative",
+           "kernel_coefficients", "kernel_pair", "cubic_W", "cubic_dW", "wendland_W", "wendland_dW"]

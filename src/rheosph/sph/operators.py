@@ -11,7 +11,7 @@ import numpy as np
 from numba import njit, prange
 
 from .._numba import DEVICE, PARALLEL
-from ..kernels import kernel_derivative, kernel_value
+from ..kernels import kernel_coefficients, kernel_pair
 
 
 @njit(**DEVICE)
@@ -39,10 +39,14 @@ def pair_vector(x, i, y, j, period):
 @njit(**PARALLEL)
 def _pair_factors(xq, start, idx, xs, h, dW, period, out):
     per = (period[0], period[1], period[2])  # a tuple: no reference counting per pair
+    c = kernel_coefficients(dW, dW, h)  # once per pass: no branch on the kernel per pair
     for i in prange(xq.shape[0]):
+        xi0 = xq[i, 0]  # held in registers: the stores to out may alias xq for all Numba knows
+        xi1 = xq[i, 1]
+        xi2 = xq[i, 2]
         for s in range(np.uint64(start[i]), np.uint64(start[i + 1])):
-            dx, dy, dz, r = pair_vector(xq, i, xs, np.uint64(idx[s]), per)
-            out[s] = _grad_factor(r, h, dW)
+            dx, dy, dz = pair_offset(xi0, xi1, xi2, xs, np.uint64(idx[s]), per)
+            out[s] = _grad_factor(c, math.sqrt(dx * dx + dy * dy + dz * dz), h)
 
 
 @njit(**PARALLEL)
@@ -55,8 +59,11 @@ def _support_counts(x, start, idx, h, period):
     counts[0] = 0
     for i in prange(n):
         c = 0
+        xi0 = x[i, 0]
+        xi1 = x[i, 1]
+        xi2 = x[i, 2]
         for s in range(np.uint64(start[i]), np.uint64(start[i + 1])):
-            dx, dy, dz = pair_offset(x[i, 0], x[i, 1], x[i, 2], x, np.uint64(idx[s]), per)
+            dx, dy, dz = pair_offset(xi0, xi1, xi2, x, np.uint64(idx[s]), per)
             if dx * dx + dy * dy + dz * dz < h2:
                 c += 1
         counts[i + 1] = c
@@ -64,34 +71,44 @@ def _support_counts(x, start, idx, h, period):
 
 
 @njit(**PARALLEL)
-def _support_sums(x, start, idx, m, h, W, dW, period, filtered, out_start, out_idx, out_f, rho, gsum):
-    """Gradient factors, rho_i and the alpha sums of the pairs of the lists; ``filtered``:
-    only the pairs within h count, and they are copied to ``out_idx`` / ``out_f`` at
-    ``out_start`` (else every pair counts and ``out_f`` is indexed like ``idx``)."""
+def _support_filter(x, start, idx, h, period, out_start, out_idx):
+    """Copy the pairs of the lists that lie within h to ``out_idx`` at ``out_start``."""
     per = (period[0], period[1], period[2])  # a tuple: no reference counting per pair
     h2 = h * h
     for i in prange(x.shape[0]):
         q = out_start[i]
+        xi0 = x[i, 0]
+        xi1 = x[i, 1]
+        xi2 = x[i, 2]
+        for s in range(np.uint64(start[i]), np.uint64(start[i + 1])):
+            j = idx[s]
+            dx, dy, dz = pair_offset(xi0, xi1, xi2, x, np.uint64(j), per)
+            if dx * dx + dy * dy + dz * dz < h2:
+                out_idx[q] = j
+                q += 1
+
+
+@njit(**PARALLEL)
+def _support_sums(x, start, idx, m, h, W, dW, period, out_f, rho, gsum):
+    """Gradient factors (``out_f``, indexed like ``idx``), rho_i and the alpha sums of the
+    pairs of the lists, all of them within the support."""
+    per = (period[0], period[1], period[2])  # a tuple: no reference counting per pair
+    c = kernel_coefficients(W, dW, h)  # once per pass: no branch on the kernel per pair
+    for i in prange(x.shape[0]):
         r_i = 0.0
         gx = 0.0
         gy = 0.0
         gz = 0.0
         sq = 0.0
+        xi0 = x[i, 0]  # held in registers: the stores to out_f may alias x for all Numba knows
+        xi1 = x[i, 1]
+        xi2 = x[i, 2]
         for s in range(np.uint64(start[i]), np.uint64(start[i + 1])):
-            j = np.uint64(idx[s])
-            dx, dy, dz = pair_offset(x[i, 0], x[i, 1], x[i, 2], x, j, per)
+            dx, dy, dz = pair_offset(xi0, xi1, xi2, x, np.uint64(idx[s]), per)
             r2 = dx * dx + dy * dy + dz * dz
-            slot = s
-            if filtered:
-                if r2 >= h2:
-                    continue
-                out_idx[q] = j
-                slot = np.uint64(q)
-                q += 1
-            r = math.sqrt(r2)
-            f = _grad_factor(r, h, dW)
-            out_f[slot] = f
-            r_i += m * kernel_value(W, r, h)
+            w, f = _pair_terms(c, math.sqrt(r2), h)
+            out_f[s] = f
+            r_i += m * w
             mf = m * f
             gx += mf * dx
             gy += mf * dy
@@ -126,8 +143,9 @@ def within_support(x, start, idx, m, h, W, dW, period, exact=False):
     else:
         out_start = _support_counts(x, start, idx, float(h), period)
         out_idx = np.empty(out_start[n], dtype=np.int32)
+        _support_filter(x, start, idx, float(h), period, out_start, out_idx)
     f = np.empty(out_idx.shape[0], dtype=np.float32)
-    _support_sums(x, start, idx, float(m), float(h), W, dW, period, not exact, out_start, out_idx, f, rho, gsum)
+    _support_sums(x, out_start, out_idx, float(m), float(h), W, dW, period, f, rho, gsum)
     return out_start, out_idx, f, rho, gsum
 
 
@@ -136,16 +154,21 @@ def density_alpha_walls(x, xb, fb_start, fb_idx, psi_b, h, W, dW, period, m, gsu
     """Add the wall terms to the fluid part of the density from ``within_support`` and compute
     alpha_i: together the same as ``density_alpha`` (``rho`` is completed in place)."""
     per = (period[0], period[1], period[2])  # a tuple: no reference counting per pair
+    c = kernel_coefficients(W, dW, h)  # once per pass: no branch on the kernel per pair
     for i in prange(x.shape[0]):
         r_i = rho[i]
         gx = gsum[i, 0]
         gy = gsum[i, 1]
         gz = gsum[i, 2]
+        xi0 = x[i, 0]
+        xi1 = x[i, 1]
+        xi2 = x[i, 2]
         for s in range(np.uint64(fb_start[i]), np.uint64(fb_start[i + 1])):
             b = np.uint64(fb_idx[s])
-            dx, dy, dz, r = pair_vector(x, i, xb, b, per)
-            r_i += psi_b[b] * kernel_value(W, r, h)
-            f = psi_b[b] * _grad_factor(r, h, dW)
+            dx, dy, dz = pair_offset(xi0, xi1, xi2, xb, b, per)
+            w, f = _pair_terms(c, math.sqrt(dx * dx + dy * dy + dz * dz), h)
+            r_i += psi_b[b] * w
+            f *= psi_b[b]
             gx += f * dx
             gy += f * dy
             gz += f * dz
@@ -170,11 +193,18 @@ def grad_factors(xq, start, idx, xs, h, dW, period):
 
 
 @njit(**DEVICE)
-def _grad_factor(r, h, dW):
-    """dW(r)/r, so that gradW_ij = factor * x_ij; 0 at r = 0 (self pair)."""
-    if r < 1e-12 * h:
-        return 0.0
-    return kernel_derivative(dW, r, h) / r
+def _grad_factor(c, r, h):
+    """dW(r)/r for kernel coefficients ``c`` (``kernels.kernel_coefficients``), so that
+    gradW_ij = factor * x_ij; 0 at r = 0 (self pair)."""
+    return kernel_pair(c, r)[1] / r if r >= 1e-12 * h else 0.0
+
+
+@njit(**DEVICE)
+def _pair_terms(c, r, h):
+    """(W(r), dW(r)/r) for kernel coefficients ``c`` from one evaluation; the factor is 0
+    at r = 0."""
+    w, d = kernel_pair(c, r)
+    return w, (d / r if r >= 1e-12 * h else 0.0)
 
 
 def density_alpha(x, xb, ff_start, ff_idx, fb_start, fb_idx, m, psi_b, h, W, dW, period, rho, alpha):
@@ -217,6 +247,12 @@ def strain_rate(x, v, rho, xb, ff_start, ff_idx, ff_f, fb_start, fb_idx, fb_f, m
     per = (period[0], period[1], period[2])  # a tuple: no reference counting per pair
     n = x.shape[0]
     for i in prange(n):
+        xi0 = x[i, 0]
+        xi1 = x[i, 1]
+        xi2 = x[i, 2]
+        vi0 = v[i, 0]  # held in registers: the stores to out may alias v for all Numba knows
+        vi1 = v[i, 1]
+        vi2 = v[i, 2]
         gxx = 0.0
         gxy = 0.0
         gxz = 0.0
@@ -228,11 +264,11 @@ def strain_rate(x, v, rho, xb, ff_start, ff_idx, ff_f, fb_start, fb_idx, fb_f, m
         gzz = 0.0
         for s in range(np.uint64(ff_start[i]), np.uint64(ff_start[i + 1])):
             j = np.uint64(ff_idx[s])
-            dx, dy, dz = pair_offset(x[i, 0], x[i, 1], x[i, 2], x, j, per)
+            dx, dy, dz = pair_offset(xi0, xi1, xi2, x, j, per)
             f = m / rho[j] * ff_f[s]
-            ux = f * (v[j, 0] - v[i, 0])
-            uy = f * (v[j, 1] - v[i, 1])
-            uz = f * (v[j, 2] - v[i, 2])
+            ux = f * (v[j, 0] - vi0)
+            uy = f * (v[j, 1] - vi1)
+            uz = f * (v[j, 2] - vi2)
             gxx += ux * dx
             gxy += ux * dy
             gxz += ux * dz
@@ -245,11 +281,11 @@ def strain_rate(x, v, rho, xb, ff_start, ff_idx, ff_f, fb_start, fb_idx, fb_f, m
         if wall != 0.0:
             for s in range(np.uint64(fb_start[i]), np.uint64(fb_start[i + 1])):
                 b = np.uint64(fb_idx[s])
-                dx, dy, dz = pair_offset(x[i, 0], x[i, 1], x[i, 2], xb, b, per)
+                dx, dy, dz = pair_offset(xi0, xi1, xi2, xb, b, per)
                 f = -wall * vol_b[b] * fb_f[s]
-                ux = f * v[i, 0]
-                uy = f * v[i, 1]
-                uz = f * v[i, 2]
+                ux = f * vi0
+                uy = f * vi1
+                uz = f * vi2
                 gxx += ux * dx
                 gxy += ux * dy
                 gxz += ux * dz
@@ -296,6 +332,9 @@ def viscous_accel(x, rho, sigma, xb, ff_start, ff_idx, ff_f, fb_start, fb_idx, f
     per = (period[0], period[1], period[2])  # a tuple: no reference counting per pair
     n = x.shape[0]
     for i in prange(n):
+        xi0 = x[i, 0]
+        xi1 = x[i, 1]
+        xi2 = x[i, 2]
         ax = 0.0
         ay = 0.0
         az = 0.0
@@ -307,7 +346,7 @@ def viscous_accel(x, rho, sigma, xb, ff_start, ff_idx, ff_f, fb_start, fb_idx, f
         s5 = sigma[i, 5]
         for s in range(np.uint64(ff_start[i]), np.uint64(ff_start[i + 1])):
             j = np.uint64(ff_idx[s])
-            dx, dy, dz = pair_offset(x[i, 0], x[i, 1], x[i, 2], x, j, per)
+            dx, dy, dz = pair_offset(xi0, xi1, xi2, x, j, per)
             f = m / rho[j] * ff_f[s]
             t0 = s0 + sigma[j, 0]
             t1 = s1 + sigma[j, 1]
@@ -321,7 +360,7 @@ def viscous_accel(x, rho, sigma, xb, ff_start, ff_idx, ff_f, fb_start, fb_idx, f
         if wall != 0.0:
             for s in range(np.uint64(fb_start[i]), np.uint64(fb_start[i + 1])):
                 b = np.uint64(fb_idx[s])
-                dx, dy, dz = pair_offset(x[i, 0], x[i, 1], x[i, 2], xb, b, per)
+                dx, dy, dz = pair_offset(xi0, xi1, xi2, xb, b, per)
                 f = wall * vol_b[b] * fb_f[s]
                 ax += f * (s0 * dx + s3 * dy + s4 * dz)
                 ay += f * (s3 * dx + s1 * dy + s5 * dz)
@@ -360,17 +399,25 @@ def laplacian_viscous_accel(x, v, rho, mu, xb, ff_start, ff_idx, ff_f, fb_start,
     n = x.shape[0]
     eps2 = 0.01 * h * h
     for i in prange(n):
+        xi0 = x[i, 0]
+        xi1 = x[i, 1]
+        xi2 = x[i, 2]
+        vi0 = v[i, 0]
+        vi1 = v[i, 1]
+        vi2 = v[i, 2]
+        mu_i = mu[i]
+        rho_i = rho[i]
         ax = 0.0
         ay = 0.0
         az = 0.0
         for s in range(np.uint64(ff_start[i]), np.uint64(ff_start[i + 1])):
             j = np.uint64(ff_idx[s])
-            dx, dy, dz = pair_offset(x[i, 0], x[i, 1], x[i, 2], x, j, per)
+            dx, dy, dz = pair_offset(xi0, xi1, xi2, x, j, per)
             r2 = dx * dx + dy * dy + dz * dz
-            f = m * (mu[i] + mu[j]) / (rho[i] * rho[j]) * ff_f[s] * r2 / (r2 + eps2)
-            ax += f * (v[i, 0] - v[j, 0])
-            ay += f * (v[i, 1] - v[j, 1])
-            az += f * (v[i, 2] - v[j, 2])
+            f = m * (mu_i + mu[j]) / (rho_i * rho[j]) * ff_f[s] * r2 / (r2 + eps2)
+            ax += f * (vi0 - v[j, 0])
+            ay += f * (vi1 - v[j, 1])
+            az += f * (vi2 - v[j, 2])
         if wall != 0.0 and fb_start[i + 1] > fb_start[i]:
             # wall normal at i (unit), from the kernel gradient towards the wall particles
             nx = 0.0
@@ -378,7 +425,7 @@ def laplacian_viscous_accel(x, v, rho, mu, xb, ff_start, ff_idx, ff_f, fb_start,
             nz = 0.0
             for s in range(np.uint64(fb_start[i]), np.uint64(fb_start[i + 1])):
                 b = np.uint64(fb_idx[s])
-                dx, dy, dz = pair_offset(x[i, 0], x[i, 1], x[i, 2], xb, b, per)
+                dx, dy, dz = pair_offset(xi0, xi1, xi2, xb, b, per)
                 f = psi_b[b] * fb_f[s]
                 nx += f * dx
                 ny += f * dy
@@ -390,15 +437,15 @@ def laplacian_viscous_accel(x, v, rho, mu, xb, ff_start, ff_idx, ff_f, fb_start,
                 nz /= nn
             # v_i - v_b with the tangential part of v_i mirrored (no-slip at the face) and the
             # normal part not (the pressure handles the normal motion): 2 v_i - (v_i . n) n
-            vn = v[i, 0] * nx + v[i, 1] * ny + v[i, 2] * nz
-            tx = 2.0 * v[i, 0] - vn * nx
-            ty = 2.0 * v[i, 1] - vn * ny
-            tz = 2.0 * v[i, 2] - vn * nz
+            vn = vi0 * nx + vi1 * ny + vi2 * nz
+            tx = 2.0 * vi0 - vn * nx
+            ty = 2.0 * vi1 - vn * ny
+            tz = 2.0 * vi2 - vn * nz
             for s in range(np.uint64(fb_start[i]), np.uint64(fb_start[i + 1])):
                 b = np.uint64(fb_idx[s])
-                dx, dy, dz = pair_offset(x[i, 0], x[i, 1], x[i, 2], xb, b, per)
+                dx, dy, dz = pair_offset(xi0, xi1, xi2, xb, b, per)
                 r2 = dx * dx + dy * dy + dz * dz
-                f = wall * 2.0 * psi_b[b] * mu[i] / (rho[i] * rho[i]) * fb_f[s] * r2 / (r2 + eps2)
+                f = wall * 2.0 * psi_b[b] * mu_i / (rho_i * rho_i) * fb_f[s] * r2 / (r2 + eps2)
                 ax += f * tx
                 ay += f * ty
                 az += f * tz

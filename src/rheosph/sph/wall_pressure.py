@@ -26,7 +26,7 @@ import numpy as np
 from numba import njit, prange
 
 from .._numba import PARALLEL
-from ..kernels import kernel_value
+from ..kernels import kernel_coefficients, kernel_pair
 from .operators import _grad_factor, pair_offset, pair_vector
 
 
@@ -139,12 +139,13 @@ def wall_diagonal(x, xb, bf_start, bf_idx, m, h, dW, period, out):
     """Diagonal of D D^T for the wall rows: sum_j m^2 |gradW_bj|^2 over fluid neighbours j.
     (For a fluid row it is rho_i / alpha_i, see ``density_alpha``.)"""
     per = (period[0], period[1], period[2])  # a tuple: no reference counting per pair
+    c = kernel_coefficients(dW, dW, h)
     for b in prange(xb.shape[0]):
         sq = 0.0
         for s in range(np.uint64(bf_start[b]), np.uint64(bf_start[b + 1])):
             j = np.uint64(bf_idx[s])
             dx, dy, dz, r = pair_vector(xb, b, x, j, per)
-            f = m * _grad_factor(r, h, dW)
+            f = m * _grad_factor(c, r, h)
             sq += f * f * r * r
         out[b] = sq
 
@@ -153,10 +154,11 @@ def wall_diagonal(x, xb, bf_start, bf_idx, m, h, dW, period, out):
 def wall_density(x, xb, bf_start, bf_idx, m, h, W, period, rho_static, out):
     """Density of wall particles [kg/m^3]: rho_static_b (wall-wall part) + sum_j m W_bj."""
     per = (period[0], period[1], period[2])  # a tuple: no reference counting per pair
+    c = kernel_coefficients(W, W, h)
     for b in prange(xb.shape[0]):
         acc = rho_static[b]
         for s in range(np.uint64(bf_start[b]), np.uint64(bf_start[b + 1])):
             j = np.uint64(bf_idx[s])
             dx, dy, dz, r = pair_vector(xb, b, x, j, per)
-            acc += m * kernel_value(W, r, h)
+            acc += m * kernel_pair(c, r)[0]
         out[b] = acc

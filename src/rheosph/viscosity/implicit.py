@@ -51,18 +51,23 @@ def _jacobi_diagonal(x, rho, mu, xb, ff_start, ff_idx, ff_f, fb_start, fb_idx, f
     eps2 = 0.01 * h * h
     for i in prange(x.shape[0]):
         acc = 0.0
+        xi0 = x[i, 0]
+        xi1 = x[i, 1]
+        xi2 = x[i, 2]
+        mu_i = mu[i]
+        rho_i = rho[i]
         for s in range(np.uint64(ff_start[i]), np.uint64(ff_start[i + 1])):
             j = np.uint64(ff_idx[s])
             if j == np.uint64(i):
                 continue
-            dx, dy, dz = pair_offset(x[i, 0], x[i, 1], x[i, 2], x, j, per)
+            dx, dy, dz = pair_offset(xi0, xi1, xi2, x, j, per)
             r2 = dx * dx + dy * dy + dz * dz
-            acc -= m * (mu[i] + mu[j]) / (rho[i] * rho[j]) * ff_f[s] * r2 / (r2 + eps2)
+            acc -= m * (mu_i + mu[j]) / (rho_i * rho[j]) * ff_f[s] * r2 / (r2 + eps2)
         for s in range(np.uint64(fb_start[i]), np.uint64(fb_start[i + 1])):
             b = np.uint64(fb_idx[s])
-            dx, dy, dz = pair_offset(x[i, 0], x[i, 1], x[i, 2], xb, b, per)
+            dx, dy, dz = pair_offset(xi0, xi1, xi2, xb, b, per)
             r2 = dx * dx + dy * dy + dz * dz
-            acc -= wall * 4.0 * vol_b[b] * mu[i] / rho[i] * fb_f[s] * r2 / (r2 + eps2)
+            acc -= wall * 4.0 * vol_b[b] * mu_i / rho_i * fb_f[s] * r2 / (r2 + eps2)
         out[i] = 1.0 + dt * acc
 
 
