@@ -164,8 +164,11 @@ def _wrap_cell(c, dim, periodic):
 @njit(**DEVICE)
 def _scan(i, xq, xs_sorted, start, order, lo, cell, dims, period, r2max, exclude_self, out, pos, cap):
     """Visit the 27 cells around query i; count its neighbours and write the first ``cap``
-    of them to ``out[pos:]`` (the slots after them, up to ``cap``, may be overwritten).
-    Returns the count (which may exceed ``cap``).
+    of them to ``out[pos:]`` as slots of the cell-sorted sources (``order`` maps them to
+    source indices; the slots after them, up to ``cap``, may be overwritten). Returns the
+    count (which may exceed ``cap``). Writing the slot, not ``order[s]``, takes a load off
+    every candidate: only the neighbours are mapped, when the rows are packed (fluid-fluid
+    search at 110k 59.8 -> 49.2 ms, measured in one process).
 
     The three cells along z of one (x, y) column are adjacent in key order, so their
     points are one contiguous run of the cell-sorted sources ``xs_sorted`` (except where
@@ -212,10 +215,9 @@ def _scan(i, xq, xs_sorted, start, order, lo, cell, dims, period, r2max, exclude
                     # branch-free: every candidate is written to the next free slot and
                     # counted only if it is a neighbour (the distance test is mispredicted
                     # too often to branch on; measured 14-18 % faster at 110k particles)
-                    j = order[s]
                     if cnt < cap:
-                        out[pos + cnt] = j
-                    cnt += (dx * dx + dy * dy + dz * dz < r2max) and not (exclude_self and j == i)
+                        out[pos + cnt] = s
+                    cnt += (dx * dx + dy * dy + dz * dz < r2max) and not (exclude_self and order[s] == i)
     return cnt
 
 
@@ -243,17 +245,17 @@ def _scan_bounded(i, xq, xs_sorted, start, order, lo, cell, dims, r2max, exclude
                 dx = qx - xs_sorted[s, 0]
                 dy = qy - xs_sorted[s, 1]
                 dz = qz - xs_sorted[s, 2]
-                j = order[s]
                 if cnt < cap:
-                    out[pos + cnt] = j
-                cnt += (dx * dx + dy * dy + dz * dz < r2max) and not (exclude_self and j == i)
+                    out[pos + cnt] = s
+                cnt += (dx * dx + dy * dy + dz * dz < r2max) and not (exclude_self and order[s] == i)
     return cnt
 
 
 @njit(**PARALLEL)
 def _query(xq, xs_sorted, start, order, lo, cell, dims, period, radius, exclude_self, capacity, width, chunk):
     """One distance test per candidate pair: queries are scanned a chunk at a time into a
-    (chunk, width) scratch block, which is then packed into the CSR array; a query with more
+    (chunk, width) scratch block, which is then packed into the CSR array (mapping sorted
+    slots to source indices); a query with more
     than ``width`` neighbours is rescanned straight into place. ``capacity`` is a first
     guess of the number of pairs (the array grows if it is short). ``xs_sorted``: the
     sources in cell order (``CellIndex.points``)."""
@@ -287,11 +289,14 @@ def _query(xq, xs_sorted, start, order, lo, cell, dims, period, radius, exclude_
             p = nbr_start[i]
             if k <= width:
                 for q in range(k):
-                    idx[p + q] = scratch[t * width + q]
-            elif periodic:
-                _scan(i, xq, xs_sorted, start, order, lo, cell, dims, period, r2max, exclude_self, idx, p, k)
+                    idx[p + q] = order[scratch[t * width + q]]
             else:
-                _scan_bounded(i, xq, xs_sorted, start, order, lo, cell, dims, r2max, exclude_self, idx, p, k)
+                if periodic:
+                    _scan(i, xq, xs_sorted, start, order, lo, cell, dims, period, r2max, exclude_self, idx, p, k)
+                else:
+                    _scan_bounded(i, xq, xs_sorted, start, order, lo, cell, dims, r2max, exclude_self, idx, p, k)
+                for q in range(k):
+                    idx[p + q] = order[idx[p + q]]
     return nbr_start, idx
 
 
