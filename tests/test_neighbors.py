@@ -58,6 +58,33 @@ def test_two_sets_with_walls_and_points_outside_domain():
     assert all(np.array_equal(a, b) for a, b in zip(_as_sets(ff), brute_force(fluid, fluid, h, exclude_self=True)))
 
 
+@pytest.mark.parametrize("periodic", [(False, False, False), (False, True, False)])
+def test_search_on_the_block_of_cells_covering_the_points(periodic):
+    """A cluster in a large domain (and two points outside it), searched on
+    ``grid.covering(x)``: the same lists as brute force; the block holds only the cluster's
+    cells on bounded axes and keeps periodic axes whole."""
+    rng = np.random.default_rng(5)
+    lo, hi = np.zeros(3), np.array([6.0, 3.0, 4.0])
+    x = rng.uniform([2.0, 0.0, 0.3], [2.7, 3.0, 0.9], size=(1200, 3))
+    h = 0.1
+    grid = Grid.build(lo, hi, h, periodic)
+    block = grid.covering(x)
+    assert np.all(block.dims <= grid.dims) and np.all(block.cell == grid.cell)
+    first, last = np.floor(x.min(0) / grid.cell), np.floor(x.max(0) / grid.cell)
+    assert block.dims[0] == last[0] - first[0] + 1 and block.dims[2] == last[2] - first[2] + 1
+    assert block.dims[0] <= 8 and block.dims[2] <= 7  # x in [2.0, 2.7], z in [0.3, 0.9]: 60 x 40 cells in all
+    assert block.dims[1] == (grid.dims[1] if periodic[1] else last[1] - first[1] + 1)
+    assert np.allclose(block.lo[[0, 2]], first[[0, 2]] * grid.cell[[0, 2]])
+    nl = query(x, x, bin_points(x, block), block, h)
+    assert all(np.array_equal(a, b) for a, b in zip(_as_sets(nl), brute_force(x, x, h, period=grid.period)))
+    # points outside the domain widen the block to the border cells and are still searched right
+    y = np.concatenate([x, [[-0.5, 1.0, 0.5], [2.3, 1.0, 9.0]]])
+    block = grid.covering(y)
+    assert block.dims[0] == last[0] + 1 and block.dims[2] == grid.dims[2] - first[2]
+    nl = query(y, y, bin_points(y, block), block, h)
+    assert all(np.array_equal(a, b) for a, b in zip(_as_sets(nl), brute_force(y, y, h, period=grid.period)))
+
+
 def test_periodic_axis_needs_three_cells():
     with pytest.raises(ValueError, match="periodic axis x"):
         Grid.build(np.zeros(3), np.array([0.25, 1, 1]), 0.1, (True, False, False))

@@ -100,7 +100,7 @@ class NeighborSearch:
         self._plan = None
         if search:
             self._verlet = None  # drop the old lists before the new ones are made (peak memory)
-            grid = self.grid if skin > 0.0 else self.grid_exact
+            grid = (self.grid if skin > 0.0 else self.grid_exact).covering(x)  # the fluid's block of cells
             lists = query(x, x, bin_points(x, grid), grid, self.h + skin, capacity=self._capacity("ff"))
             self._pairs["ff"] = lists.idx.shape[0]
             self._verlet = (lists, skin)
