@@ -157,7 +157,7 @@ def test_step_lists_equal_a_fresh_search_through_a_dam_break(skin):
         sim.step()
         d = stepper.discretise(sim.particles)
         x = sim.particles.x
-        ref = query(x, x, bin_points(x, search.grid_exact), search.grid_exact, search.h)
+        ref = query(x, x, bin_points(x, search.grid_exact), search.grid_exact, search.h, exclude_self=True)
         np.testing.assert_array_equal(d.ff_start, ref.start)
         got = [np.sort(d.ff_idx[d.ff_start[i]:d.ff_start[i + 1]]) for i in range(x.shape[0])]
         assert all(np.array_equal(a, b) for a, b in zip(got, _as_sets(ref)))

@@ -230,3 +230,31 @@ def test_within_support_of_exact_lists_skips_only_the_filter():
     np.testing.assert_array_equal(fast[0], filt[0])
     np.testing.assert_allclose(fast[3], filt[3], rtol=1e-12)
     np.testing.assert_allclose(fast[4], filt[4], rtol=1e-10, atol=1e-12 * np.abs(filt[4]).max())
+
+
+def test_within_support_without_the_self_pair_adds_its_density_term():
+    """Lists searched without the self pair (as the step searches them) give the density and
+    alpha sums of lists with it, exact or Verlet, and the same pair factors on the other pairs."""
+    from rheosph.sph import within_support
+
+    rng = np.random.default_rng(12)
+    x = rng.uniform(0, 0.5, (500, 3))
+    h = 0.1
+    grid = Grid.build(x.min(0) - 0.2, x.max(0) + 0.2, 1.3 * h)
+    cells = bin_points(x, grid)
+    with_self = within_support(x, *_csr(query(x, x, cells, grid, h)), 0.4, h, W, dW, grid.period, exact=True)
+    for radius, exact in ((h, True), (1.3 * h, False)):
+        lists = query(x, x, cells, grid, radius, exclude_self=True)
+        got = within_support(x, *_csr(lists), 0.4, h, W, dW, grid.period, exact=exact, self_pair=False)
+        assert got[1].size == with_self[1].size - x.shape[0]
+        np.testing.assert_allclose(got[3], with_self[3], rtol=1e-12)
+        np.testing.assert_allclose(got[4], with_self[4], rtol=1e-10, atol=1e-12 * np.abs(with_self[4]).max())
+        for i in range(0, 500, 37):
+            a = dict(zip(got[1][got[0][i]:got[0][i + 1]], got[2][got[0][i]:got[0][i + 1]]))
+            b = dict(zip(with_self[1][with_self[0][i]:with_self[0][i + 1]], with_self[2][with_self[0][i]:with_self[0][i + 1]]))
+            assert b.pop(i) == 0.0 and a.keys() == b.keys()
+            assert all(abs(a[j] - b[j]) <= 1e-6 * abs(b[j]) for j in a)
+
+
+def _csr(lists):
+    return lists.start, lists.idx

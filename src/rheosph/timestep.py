@@ -91,7 +91,8 @@ class NeighborSearch:
         """Neighbour lists for fluid positions ``x`` [m].
 
         Returns ``(ff, fb, bf, active)``: fluid-fluid lists of the pairs within h, or Verlet
-        lists of the pairs within h + skin (``sph.within_support`` keeps those within h);
+        lists of the pairs within h + skin (``sph.within_support`` keeps those within h),
+        without the self pair (``self_pair=False`` for ``within_support``);
         fluid-boundary lists (pairs within h) whose indices count within ``active``, the
         boundary particles with a fluid neighbour; and the fluid neighbours of each active
         boundary particle.
@@ -101,7 +102,8 @@ class NeighborSearch:
         if search:
             self._verlet = None  # drop the old lists before the new ones are made (peak memory)
             grid = (self.grid if skin > 0.0 else self.grid_exact).covering(x)  # the fluid's block of cells
-            lists = query(x, x, bin_points(x, grid), grid, self.h + skin, capacity=self._capacity("ff"))
+            lists = query(x, x, bin_points(x, grid), grid, self.h + skin, exclude_self=True,
+                          capacity=self._capacity("ff"))
             self._pairs["ff"] = lists.idx.shape[0]
             self._verlet = (lists, skin)
             self._x_ref = x.astype(np.float32)  # the displacement test needs no more
@@ -185,7 +187,8 @@ class Stepper:
         in the same pass as the fluid-fluid pairs within the support."""
         verlet, fb, bf, active = self.search.update(state.x)
         start, idx, ff_f, rho, gsum = within_support(state.x, verlet.start, verlet.idx, self.m, self.h, self.W,
-                                                     self.dW, self.period, exact=self.search.exact)
+                                                     self.dW, self.period, exact=self.search.exact,
+                                                     self_pair=False)
         b = self.boundary
         d = Discretisation.build(state.x, b.x[active], NeighborList(start, idx), fb, bf, self.m, b.psi[active],
                                  b.volume[active], self.h, self.dW, self.period, active, ff_f)

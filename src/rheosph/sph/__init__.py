@@ -2,7 +2,9 @@
 
 All drivers take explicit arrays: fluid positions ``x`` (N,3) [m], boundary
 positions ``xb`` (Nb,3) [m], the fluid-fluid CSR lists ``(ff_start, ff_idx)``
-(self included) and fluid-boundary lists ``(fb_start, fb_idx)``, the fluid
+(self included for the density sums, ``density_alpha`` and ``within_support`` unless told
+otherwise; the operators that take pair factors accept lists with or without it: its
+factor is 0) and fluid-boundary lists ``(fb_start, fb_idx)``, the fluid
 particle mass ``m`` [kg], the kernel support ``h`` [m], the kernel id
 ``W`` = ``dW`` (``rheosph.kernels.kernel_id``) and ``period`` (3,) [m] (0 = not
 periodic). They loop over fluid particles i, read neighbours j and write only

@@ -18,7 +18,8 @@ class Discretisation:
     xb : (Nb,3) float64
         Positions [m] of the boundary particles taking part in the step (those within
         reach of the fluid: ``active``).
-    ff_start, ff_idx : CSR fluid-fluid neighbour lists (self included).
+    ff_start, ff_idx : CSR fluid-fluid neighbour lists. The step's lists leave out the
+        self pair; the operators accept lists with it too (its gradient factor is 0).
     fb_start, fb_idx : CSR fluid-boundary neighbour lists.
     m : float
         Fluid particle mass [kg].

@@ -11,7 +11,7 @@ import numpy as np
 from numba import njit, prange
 
 from .._numba import DEVICE, PARALLEL
-from ..kernels import kernel_coefficients, kernel_pair
+from ..kernels import kernel_coefficients, kernel_pair, kernel_value
 
 
 @njit(**DEVICE)
@@ -89,13 +89,14 @@ def _support_filter(x, start, idx, h, period, out_start, out_idx):
 
 
 @njit(**PARALLEL)
-def _support_sums(x, start, idx, m, h, W, dW, period, out_f, rho, gsum):
+def _support_sums(x, start, idx, m, h, W, dW, period, rho_self, out_f, rho, gsum):
     """Gradient factors (``out_f``, indexed like ``idx``), rho_i and the alpha sums of the
-    pairs of the lists, all of them within the support."""
+    pairs of the lists, all of them within the support; ``rho_self`` [kg/m^3] is added to
+    every rho_i (m W(0) for lists without the self pair, else 0)."""
     per = (period[0], period[1], period[2])  # a tuple: no reference counting per pair
     c = kernel_coefficients(W, dW, h)  # once per pass: no branch on the kernel per pair
     for i in prange(x.shape[0]):
-        r_i = 0.0
+        r_i = rho_self
         gx = 0.0
         gy = 0.0
         gz = 0.0
@@ -121,7 +122,7 @@ def _support_sums(x, start, idx, m, h, W, dW, period, out_f, rho, gsum):
         gsum[i, 3] = sq
 
 
-def within_support(x, start, idx, m, h, W, dW, period, exact=False):
+def within_support(x, start, idx, m, h, W, dW, period, exact=False, self_pair=True):
     """Keep the pairs of the CSR lists ``(start, idx)`` (fluid-fluid, e.g. Verlet lists with
     a skin) that lie within the support ``h`` [m] now, with their gradient factors, and the
     fluid part of the density in the same pass.
@@ -134,6 +135,11 @@ def within_support(x, start, idx, m, h, W, dW, period, exact=False):
     ``exact``: the lists hold only pairs within h already (a search at radius h, which
     applies the same test r^2 < h^2); they are returned as they are and the filtering
     pass (a distance per pair) is skipped.
+
+    ``self_pair``: whether each row holds the particle itself (as a search with
+    ``exclude_self=False`` gives); when not, its density term m W(0) is added here. The
+    self pair has a zero gradient factor, so the operators that take the factors need it
+    not; the step's lists leave it out (one pair in about 30 less in every sweep).
     """
     n = x.shape[0]
     rho = np.empty(n)
@@ -145,7 +151,8 @@ def within_support(x, start, idx, m, h, W, dW, period, exact=False):
         out_idx = np.empty(out_start[n], dtype=np.int32)
         _support_filter(x, start, idx, float(h), period, out_start, out_idx)
     f = np.empty(out_idx.shape[0], dtype=np.float32)
-    _support_sums(x, out_start, out_idx, float(m), float(h), W, dW, period, f, rho, gsum)
+    rho_self = 0.0 if self_pair else float(m) * kernel_value(W, 0.0, float(h))
+    _support_sums(x, out_start, out_idx, float(m), float(h), W, dW, period, rho_self, f, rho, gsum)
     return out_start, out_idx, f, rho, gsum
 
 
