@@ -66,7 +66,7 @@ def plot(rows, path: Path) -> None:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--k", type=int, nargs="+", default=[19, 30, 48, 76, 100], help="particles per axis")
-    ap.add_argument("--steps", type=int, default=10)
+    ap.add_argument("--steps", type=int, default=20)
     ap.add_argument("--skip", type=int, default=5)
     ap.add_argument("--plot", type=Path, default=Path(__file__).resolve().parents[1] / "docs" / "scaling.png")
     ap.add_argument("--no-plot", action="store_true", help="print the table only")
