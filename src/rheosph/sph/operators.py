@@ -200,18 +200,17 @@ def grad_factors(xq, start, idx, xs, h, dW, period):
 
 
 @njit(**DEVICE)
-def _grad_factor(c, r, h):
-    """dW(r)/r for kernel coefficients ``c`` (``kernels.kernel_coefficients``), so that
-    gradW_ij = factor * x_ij; 0 at r = 0 (self pair)."""
-    return kernel_pair(c, r)[1] / r if r >= 1e-12 * h else 0.0
+def _pair_terms(c, r, h):
+    """(W(r), dW(r)/r) for kernel coefficients ``c`` (``kernels.kernel_coefficients``) from
+    one evaluation; the factor (gradW_ij = factor * x_ij) is 0 at r = 0 (self pair)."""
+    w, d = kernel_pair(c, r)
+    return w, (d / r if r >= 1e-12 * h else 0.0)
 
 
 @njit(**DEVICE)
-def _pair_terms(c, r, h):
-    """(W(r), dW(r)/r) for kernel coefficients ``c`` from one evaluation; the factor is 0
-    at r = 0."""
-    w, d = kernel_pair(c, r)
-    return w, (d / r if r >= 1e-12 * h else 0.0)
+def _grad_factor(c, r, h):
+    """dW(r)/r alone (``_pair_terms``; the unused W is compiled away)."""
+    return _pair_terms(c, r, h)[1]
 
 
 def density_alpha(x, xb, ff_start, ff_idx, fb_start, fb_idx, m, psi_b, h, W, dW, period, rho, alpha):
