@@ -291,6 +291,14 @@ def _scan_bounded(i, xq, xs_sorted, start, order, lo, cell, dims, r2max, exclude
     return cnt
 
 
+@njit(**DEVICE)
+def _scan_row(i, xq, xs_sorted, start, order, lo, cell, dims, period, periodic, r2max, exclude_self, out, pos, cap):
+    """``_scan`` on a grid with a periodic axis, ``_scan_bounded`` on one without."""
+    if periodic:
+        return _scan(i, xq, xs_sorted, start, order, lo, cell, dims, period, r2max, exclude_self, out, pos, cap)
+    return _scan_bounded(i, xq, xs_sorted, start, order, lo, cell, dims, r2max, exclude_self, out, pos, cap)
+
+
 @njit(**PARALLEL)
 def _query(xq, xs_sorted, start, order, lo, cell, dims, period, radius, exclude_self, capacity, width, chunk):
     """One distance test per candidate pair: queries are scanned a chunk at a time into a
@@ -310,12 +318,8 @@ def _query(xq, xs_sorted, start, order, lo, cell, dims, period, radius, exclude_
     for c0 in range(0, n, chunk):
         m = min(chunk, n - c0)
         for t in prange(m):
-            if periodic:
-                counts[t] = _scan(c0 + t, xq, xs_sorted, start, order, lo, cell, dims, period, r2max,
+            counts[t] = _scan_row(c0 + t, xq, xs_sorted, start, order, lo, cell, dims, period, periodic, r2max,
                                   exclude_self, scratch, t * width, width)
-            else:
-                counts[t] = _scan_bounded(c0 + t, xq, xs_sorted, start, order, lo, cell, dims, r2max,
-                                          exclude_self, scratch, t * width, width)
         for t in range(m):
             nbr_start[c0 + t + 1] = nbr_start[c0 + t] + counts[t]
         total = nbr_start[c0 + m]
@@ -331,10 +335,8 @@ def _query(xq, xs_sorted, start, order, lo, cell, dims, period, radius, exclude_
                 for q in range(k):
                     idx[p + q] = order[scratch[t * width + q]]
             else:
-                if periodic:
-                    _scan(i, xq, xs_sorted, start, order, lo, cell, dims, period, r2max, exclude_self, idx, p, k)
-                else:
-                    _scan_bounded(i, xq, xs_sorted, start, order, lo, cell, dims, r2max, exclude_self, idx, p, k)
+                _scan_row(i, xq, xs_sorted, start, order, lo, cell, dims, period, periodic, r2max, exclude_self, idx,
+                          p, k)
                 for q in range(k):
                     idx[p + q] = order[idx[p + q]]
     return nbr_start, idx
