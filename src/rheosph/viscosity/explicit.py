@@ -75,16 +75,17 @@ class ExplicitViscosity:
         read. Returns ``(iterations, residual)`` = (0, 0.0): nothing is solved.
         """
         self._scratch(d.n)
-        tensor = self._gamma.shape[1] > 1  # the step itself uses the strain rate
+        tensor = self._gamma.shape[1] > 1  # the step itself uses the strain rate (always with a model)
         if tensor or shear_rate:
             strain_rate(d.x, v, rho, d.xb, *d.fluid_factor_lists, d.m, d.vol_b, self.wall, d.period, self._gamma)
-            if tensor:
-                stress_from_strain(self._gamma, mu, self._sigma, gamma_dot)
-            else:
+            if not tensor:
                 gamma_dot[:] = self._gamma[:, 0]
-        if self.model is not None:
-            mu[:] = self.dynamic_factor * self.model.viscosity(gamma_dot)
-            stress_from_strain(self._gamma, mu, self._sigma, gamma_dot)
+            elif self.model is None:
+                stress_from_strain(self._gamma, mu, self._sigma, gamma_dot)
+            else:  # the shear rate first (no stress: mu is not known yet), then mu and the stress
+                stress_from_strain(self._gamma, mu, self._sigma[:0], gamma_dot)
+                mu[:] = self.dynamic_factor * self.model.viscosity(gamma_dot)
+                stress_from_strain(self._gamma, mu, self._sigma, gamma_dot)
         if np.any(mu):
             if self.form == "laplacian":
                 laplacian_viscous_accel(d.x, v, rho, mu, d.xb, *d.fluid_factor_lists, d.m, d.psi_b, self.wall, d.h,
