@@ -90,7 +90,7 @@ class Grid:
         periodic = self.period > 0.0
         first[periodic] = 0
         last[periodic] = self.dims[periodic] - 1
-        if np.array_equal(first, 0 * first) and np.array_equal(last, self.dims - 1):
+        if not first.any() and np.array_equal(last, self.dims - 1):  # the whole grid
             return self
         lo = self.lo + first * self.cell
         hi = np.where(last == self.dims - 1, self.hi, self.lo + (last + 1) * self.cell)
