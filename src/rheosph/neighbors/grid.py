@@ -149,6 +149,13 @@ def _cell_coord(xa, lo, cell, dim):
     return c
 
 
+@njit(**DEVICE)
+def _cell_of(x, i, lo, cell, dims):
+    """Cell coordinates (cx, cy, cz) of point i of x, clamped into the grid."""
+    return (_cell_coord(x[i, 0], lo[0], cell[0], dims[0]), _cell_coord(x[i, 1], lo[1], cell[1], dims[1]),
+            _cell_coord(x[i, 2], lo[2], cell[2], dims[2]))
+
+
 @njit(**SERIAL)
 def _counting_sort(x, lo, cell, dims):
     n = x.shape[0]
@@ -156,9 +163,7 @@ def _counting_sort(x, lo, cell, dims):
     key = np.empty(n, dtype=np.int64)
     count = np.zeros(ncell + 1, dtype=np.int64)
     for i in range(n):
-        cx = _cell_coord(x[i, 0], lo[0], cell[0], dims[0])
-        cy = _cell_coord(x[i, 1], lo[1], cell[1], dims[1])
-        cz = _cell_coord(x[i, 2], lo[2], cell[2], dims[2])
+        cx, cy, cz = _cell_of(x, i, lo, cell, dims)
         k = (cx * dims[1] + cy) * dims[2] + cz
         key[i] = k
         count[k + 1] += 1
@@ -213,9 +218,7 @@ def _scan(i, xq, xs_sorted, start, order, lo, cell, dims, period, r2max, exclude
     The three cells along z of one (x, y) column are adjacent in key order, so their
     points are one contiguous run of the cell-sorted sources ``xs_sorted`` (except where
     a periodic z axis wraps: then cell by cell)."""
-    cx = _cell_coord(xq[i, 0], lo[0], cell[0], dims[0])
-    cy = _cell_coord(xq[i, 1], lo[1], cell[1], dims[1])
-    cz = _cell_coord(xq[i, 2], lo[2], cell[2], dims[2])
+    cx, cy, cz = _cell_of(xq, i, lo, cell, dims)
     qx = xq[i, 0]
     qy = xq[i, 1]
     qz = xq[i, 2]
@@ -269,9 +272,7 @@ def _scan_bounded(i, xq, xs_sorted, start, order, lo, cell, dims, r2max, exclude
     The candidate loop repeats ``_scan``'s on purpose: that is the specialisation (14-27 %
     faster at 110k particles), and a shared inlined helper would take the arrays as
     arguments once per candidate (Numba then counts references per call)."""
-    cx = _cell_coord(xq[i, 0], lo[0], cell[0], dims[0])
-    cy = _cell_coord(xq[i, 1], lo[1], cell[1], dims[1])
-    cz = _cell_coord(xq[i, 2], lo[2], cell[2], dims[2])
+    cx, cy, cz = _cell_of(xq, i, lo, cell, dims)
     qx = xq[i, 0]
     qy = xq[i, 1]
     qz = xq[i, 2]
