@@ -41,6 +41,23 @@ def test_crowded_rows_match_brute_force(periodic):
         np.testing.assert_array_equal(a, b[b != i])
 
 
+def test_self_left_out_by_index_with_coincident_and_nan_points():
+    """exclude_self leaves out the query itself, not every point at distance 0: two points
+    at one position list each other; a point with a NaN coordinate has no neighbours and
+    is nobody's."""
+    rng = np.random.default_rng(7)
+    x = rng.uniform(0.0, 1.0, size=(600, 3))
+    x[10] = x[11] = x[12]
+    x[20, 1] = np.nan
+    grid = Grid.build(np.zeros(3), np.ones(3), 0.15)
+    nl = query(x, x, bin_points(x, grid), grid, 0.15, exclude_self=True)
+    got = _as_sets(nl)
+    ref = brute_force(x, x, 0.15, exclude_self=True)
+    assert all(np.array_equal(a, b) for a, b in zip(got, ref))
+    assert {11, 12} <= set(got[10]) and 10 not in got[10]
+    assert got[20].size == 0 and not any(20 in row for row in got)
+
+
 def test_two_sets_with_walls_and_points_outside_domain():
     rng = np.random.default_rng(2)
     lo, hi = np.zeros(3), np.ones(3)

@@ -207,13 +207,15 @@ def _wrap_cell(c, dim, periodic):
 
 
 @njit(**DEVICE)
-def _scan(i, xq, xs_sorted, start, order, lo, cell, dims, period, r2max, exclude_self, out, pos, cap):
+def _scan(i, xq, xs_sorted, start, lo, cell, dims, period, r2max, out, pos, cap):
     """Visit the 27 cells around query i; count its neighbours and write the first ``cap``
-    of them to ``out[pos:]`` as slots of the cell-sorted sources (``order`` maps them to
-    source indices; the slots after them, up to ``cap``, may be overwritten). Returns the
-    count (which may exceed ``cap``). Writing the slot, not ``order[s]``, takes a load off
-    every candidate: only the neighbours are mapped, when the rows are packed (fluid-fluid
-    search at 110k 59.8 -> 49.2 ms, measured in one process).
+    of them to ``out[pos:]`` as slots of the cell-sorted sources (the cell order maps them
+    to source indices; the slots after them, up to ``cap``, may be overwritten). Returns the
+    count (which may exceed ``cap``). Writing the slot, not the source index, takes a load
+    off every candidate: only the neighbours are mapped, when the rows are packed
+    (fluid-fluid search at 110k 59.8 -> 49.2 ms, measured in one process). The query's own
+    slot, where it is a source too, is left out when the rows are packed, not here: a test
+    per candidate cost 40-60 % of the search at 110k (measured in one process).
 
     The three cells along z of one (x, y) column are adjacent in key order, so their
     points are one contiguous run of the cell-sorted sources ``xs_sorted`` (except where
@@ -260,12 +262,12 @@ def _scan(i, xq, xs_sorted, start, order, lo, cell, dims, period, r2max, exclude
                     # too often to branch on; measured 14-18 % faster at 110k particles)
                     if cnt < cap:
                         out[pos + cnt] = s
-                    cnt += (dx * dx + dy * dy + dz * dz < r2max) and not (exclude_self and order[s] == i)
+                    cnt += (dx * dx + dy * dy + dz * dz < r2max)
     return cnt
 
 
 @njit(**DEVICE)
-def _scan_bounded(i, xq, xs_sorted, start, order, lo, cell, dims, r2max, exclude_self, out, pos, cap):
+def _scan_bounded(i, xq, xs_sorted, start, lo, cell, dims, r2max, out, pos, cap):
     """``_scan`` for a grid without periodic axes: the 3 x 3 columns around the query's cell
     clipped to the grid, each one run of 3 cells; no wrap tests in the candidate loop.
 
@@ -288,26 +290,29 @@ def _scan_bounded(i, xq, xs_sorted, start, order, lo, cell, dims, r2max, exclude
                 dz = qz - xs_sorted[s, 2]
                 if cnt < cap:
                     out[pos + cnt] = s
-                cnt += (dx * dx + dy * dy + dz * dz < r2max) and not (exclude_self and order[s] == i)
+                cnt += (dx * dx + dy * dy + dz * dz < r2max)
     return cnt
 
 
 @njit(**DEVICE)
-def _scan_row(i, xq, xs_sorted, start, order, lo, cell, dims, period, periodic, r2max, exclude_self, out, pos, cap):
+def _scan_row(i, xq, xs_sorted, start, lo, cell, dims, period, periodic, r2max, out, pos, cap):
     """``_scan`` on a grid with a periodic axis, ``_scan_bounded`` on one without."""
     if periodic:
-        return _scan(i, xq, xs_sorted, start, order, lo, cell, dims, period, r2max, exclude_self, out, pos, cap)
-    return _scan_bounded(i, xq, xs_sorted, start, order, lo, cell, dims, r2max, exclude_self, out, pos, cap)
+        return _scan(i, xq, xs_sorted, start, lo, cell, dims, period, r2max, out, pos, cap)
+    return _scan_bounded(i, xq, xs_sorted, start, lo, cell, dims, r2max, out, pos, cap)
 
 
 @njit(**PARALLEL)
 def _query(xq, xs_sorted, start, order, lo, cell, dims, period, radius, exclude_self, capacity, width, chunk):
     """One distance test per candidate pair: queries are scanned a chunk at a time into a
     (chunk, width) scratch block, which is then packed into the CSR array (mapping sorted
-    slots to source indices); a query with more
-    than ``width`` neighbours is rescanned straight into place. ``capacity`` is a first
-    guess of the number of pairs (the array grows if it is short). ``xs_sorted``: the
-    sources in cell order (``CellIndex.points``)."""
+    slots to source indices); a query with more than ``width`` neighbours is rescanned into
+    a row of its own first. ``capacity`` is a first guess of the number of pairs (the array
+    grows if it is short). ``xs_sorted``: the sources in cell order (``CellIndex.points``).
+
+    ``exclude_self``: query i is source i. The scan finds it in its own slot of the cell
+    order (distance 0, unless a coordinate is NaN: the same test decides), and the packing
+    leaves that slot out."""
     n = xq.shape[0]
     r2max = radius * radius
     periodic = period[0] > 0.0 or period[1] > 0.0 or period[2] > 0.0
@@ -315,12 +320,23 @@ def _query(xq, xs_sorted, start, order, lo, cell, dims, period, radius, exclude_
     nbr_start[0] = 0
     idx = np.empty(max(capacity, 1), dtype=np.int32)
     scratch = np.empty(min(chunk, max(n, 1)) * width, dtype=np.int32)
-    counts = np.empty(min(chunk, max(n, 1)), dtype=np.int64)
+    found = np.empty(min(chunk, max(n, 1)), dtype=np.int64)  # neighbours found by the scan
+    counts = np.empty(min(chunk, max(n, 1)), dtype=np.int64)  # ... and listed
+    own = np.full(n if exclude_self else 0, -1, dtype=np.int64)  # the query's own slot, where it is left out
+    if exclude_self:
+        for s in prange(order.shape[0]):
+            j = order[s]
+            dx = xq[j, 0] - xs_sorted[s, 0]
+            dy = xq[j, 1] - xs_sorted[s, 1]
+            dz = xq[j, 2] - xs_sorted[s, 2]
+            if dx * dx + dy * dy + dz * dz < r2max:  # the scan's test: found, so left out
+                own[j] = s
     for c0 in range(0, n, chunk):
         m = min(chunk, n - c0)
         for t in prange(m):
-            counts[t] = _scan_row(c0 + t, xq, xs_sorted, start, order, lo, cell, dims, period, periodic, r2max,
-                                  exclude_self, scratch, t * width, width)
+            found[t] = _scan_row(c0 + t, xq, xs_sorted, start, lo, cell, dims, period, periodic, r2max, scratch,
+                                 t * width, width)
+            counts[t] = found[t] - (exclude_self and own[c0 + t] >= 0)
         for t in range(m):
             nbr_start[c0 + t + 1] = nbr_start[c0 + t] + counts[t]
         total = nbr_start[c0 + m]
@@ -330,16 +346,19 @@ def _query(xq, xs_sorted, start, order, lo, cell, dims, period, radius, exclude_
             idx = grown
         for t in prange(m):
             i = c0 + t
-            k = counts[t]
+            k = found[t]
             p = nbr_start[i]
+            skip = own[i] if exclude_self else -1
             if k <= width:
-                for q in range(k):
-                    idx[p + q] = order[scratch[t * width + q]]
+                row = scratch[t * width:t * width + k]
             else:
-                _scan_row(i, xq, xs_sorted, start, order, lo, cell, dims, period, periodic, r2max, exclude_self, idx,
-                          p, k)
-                for q in range(k):
-                    idx[p + q] = order[idx[p + q]]
+                row = np.empty(k, dtype=np.int32)
+                _scan_row(i, xq, xs_sorted, start, lo, cell, dims, period, periodic, r2max, row, 0, k)
+            for q in range(k):
+                sl = row[q]
+                if sl != skip:  # false once a row at most: predicted
+                    idx[p] = order[sl]
+                    p += 1
     return nbr_start, idx
 
 
