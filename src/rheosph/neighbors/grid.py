@@ -6,7 +6,10 @@ cell key is ``(cx * dims[1] + cy) * dims[2] + cz``. Binning is a counting sort
 the query points and visits the 27 cells around each one once, reading the sources
 from a cell-sorted copy (the three cells of a z column are one contiguous run). Each
 chunk of queries fills a fixed-width scratch block that is then packed into the CSR
-arrays, so every candidate pair is tested once and no list is resized in place.
+arrays, so every candidate pair is tested once and no list is resized in place. When the
+queries are the sources (a fluid's own neighbours) on a grid without periodic axes, each
+query scans only the half of the stencil after its own slot and the lists are mirrored
+(``_mirror``): every pair is tested once, not twice.
 
 Periodic axes wrap both the cell stencil and the pair vector (minimum image):
 along such an axis the domain length must hold at least 3 cells.
@@ -20,6 +23,7 @@ from dataclasses import dataclass
 import math
 
 import numpy as np
+import numba
 from numba import njit, prange
 
 from .._numba import DEVICE, PARALLEL, SERIAL
@@ -267,52 +271,86 @@ def _scan(i, xq, xs_sorted, start, lo, cell, dims, period, r2max, out, pos, cap)
 
 
 @njit(**DEVICE)
+def _scan_run(qx, qy, qz, xs_sorted, s0, s1, r2max, out, pos, cnt, cap):
+    """The candidate loop over the cell-sorted slots [s0, s1) for the query at (qx, qy, qz):
+    writes every candidate to the next free slot of ``out[pos:pos + cap]`` and advances
+    ``cnt`` for a neighbour only (branch-free: the distance test is mispredicted too often
+    to branch on; 14-18 % faster at 110k particles, measured). Returns the new count."""
+    for s in range(np.uint64(s0), np.uint64(s1)):  # unsigned: no negative-index wrap code
+        dx = qx - xs_sorted[s, 0]
+        dy = qy - xs_sorted[s, 1]
+        dz = qz - xs_sorted[s, 2]
+        if cnt < cap:
+            out[pos + cnt] = s
+        cnt += (dx * dx + dy * dy + dz * dz < r2max)
+    return cnt
+
+
+@njit(**DEVICE)
 def _scan_bounded(i, xq, xs_sorted, start, lo, cell, dims, r2max, out, pos, cap):
     """``_scan`` for a grid without periodic axes: the 3 x 3 columns around the query's cell
-    clipped to the grid, each one run of 3 cells; no wrap tests in the candidate loop.
-
-    The candidate loop repeats ``_scan``'s on purpose: that is the specialisation (14-27 %
-    faster at 110k particles), and a shared inlined helper would take the arrays as
-    arguments once per candidate (Numba then counts references per call)."""
+    clipped to the grid, each one run of 3 cells; no wrap tests in the candidate loop
+    (14-27 % faster at 110k particles)."""
     cx, cy, cz = _cell_of(xq, i, lo, cell, dims)
-    qx = xq[i, 0]
-    qy = xq[i, 1]
-    qz = xq[i, 2]
     z0 = max(cz - 1, 0)
     z1 = min(cz + 1, dims[2] - 1) + 1
     cnt = 0
     for ax in range(max(cx - 1, 0), min(cx + 1, dims[0] - 1) + 1):
         for ay in range(max(cy - 1, 0), min(cy + 1, dims[1] - 1) + 1):
             column = (ax * dims[1] + ay) * dims[2]
-            for s in range(np.uint64(start[column + z0]), np.uint64(start[column + z1])):
-                dx = qx - xs_sorted[s, 0]
-                dy = qy - xs_sorted[s, 1]
-                dz = qz - xs_sorted[s, 2]
-                if cnt < cap:
-                    out[pos + cnt] = s
-                cnt += (dx * dx + dy * dy + dz * dz < r2max)
+            cnt = _scan_run(xq[i, 0], xq[i, 1], xq[i, 2], xs_sorted, start[column + z0], start[column + z1], r2max,
+                            out, pos, cnt, cap)
     return cnt
 
 
 @njit(**DEVICE)
-def _scan_row(i, xq, xs_sorted, start, lo, cell, dims, period, periodic, r2max, out, pos, cap):
-    """``_scan`` on a grid with a periodic axis, ``_scan_bounded`` on one without."""
+def _scan_forward(i, own, xq, xs_sorted, start, lo, cell, dims, r2max, out, pos, cap):
+    """Half of ``_scan_bounded`` for a query that is source ``order[own] = i`` itself: the
+    slots after its own in its column's run, and the runs of the columns after its own in
+    key order, (cx, cy + 1) and (cx + 1, cy - 1 .. cy + 1). Every pair of points is found
+    by exactly one of the two, so the candidates are halved; ``_mirror`` completes the lists."""
+    cx, cy, cz = _cell_of(xq, i, lo, cell, dims)
+    qx = xq[i, 0]
+    qy = xq[i, 1]
+    qz = xq[i, 2]
+    z0 = max(cz - 1, 0)
+    z1 = min(cz + 1, dims[2] - 1) + 1
+    column = (cx * dims[1] + cy) * dims[2]
+    cnt = _scan_run(qx, qy, qz, xs_sorted, own + 1, start[column + z1], r2max, out, pos, 0, cap)
+    if cy + 1 < dims[1]:
+        column = (cx * dims[1] + cy + 1) * dims[2]
+        cnt = _scan_run(qx, qy, qz, xs_sorted, start[column + z0], start[column + z1], r2max, out, pos, cnt, cap)
+    if cx + 1 < dims[0]:
+        for ay in range(max(cy - 1, 0), min(cy + 1, dims[1] - 1) + 1):
+            column = ((cx + 1) * dims[1] + ay) * dims[2]
+            cnt = _scan_run(qx, qy, qz, xs_sorted, start[column + z0], start[column + z1], r2max, out, pos, cnt, cap)
+    return cnt
+
+
+@njit(**DEVICE)
+def _scan_row(i, own, forward, xq, xs_sorted, start, lo, cell, dims, period, periodic, r2max, out, pos, cap):
+    """``_scan_forward`` for a half search, else ``_scan`` on a grid with a periodic axis and
+    ``_scan_bounded`` on one without."""
+    if forward:
+        return _scan_forward(i, own, xq, xs_sorted, start, lo, cell, dims, r2max, out, pos, cap)
     if periodic:
         return _scan(i, xq, xs_sorted, start, lo, cell, dims, period, r2max, out, pos, cap)
     return _scan_bounded(i, xq, xs_sorted, start, lo, cell, dims, r2max, out, pos, cap)
 
 
 @njit(**PARALLEL)
-def _query(xq, xs_sorted, start, order, lo, cell, dims, period, radius, exclude_self, capacity, width, chunk):
+def _query(xq, xs_sorted, start, order, lo, cell, dims, period, radius, exclude_self, forward, capacity, width,
+           chunk):
     """One distance test per candidate pair: queries are scanned a chunk at a time into a
     (chunk, width) scratch block, which is then packed into the CSR array (mapping sorted
     slots to source indices); a query with more than ``width`` neighbours is rescanned into
     a row of its own first. ``capacity`` is a first guess of the number of pairs (the array
     grows if it is short). ``xs_sorted``: the sources in cell order (``CellIndex.points``).
 
-    ``exclude_self``: query i is source i. The scan finds it in its own slot of the cell
-    order (distance 0, unless a coordinate is NaN: the same test decides), and the packing
-    leaves that slot out."""
+    ``exclude_self``: query i is source i. The full scan finds it in its own slot of the
+    cell order (distance 0, unless a coordinate is NaN: the same test decides), and the
+    packing leaves that slot out. ``forward`` (with ``exclude_self``, on a grid without
+    periodic axes): the half search of ``_scan_forward``, each pair in one of its two rows."""
     n = xq.shape[0]
     r2max = radius * radius
     periodic = period[0] > 0.0 or period[1] > 0.0 or period[2] > 0.0
@@ -322,21 +360,24 @@ def _query(xq, xs_sorted, start, order, lo, cell, dims, period, radius, exclude_
     scratch = np.empty(min(chunk, max(n, 1)) * width, dtype=np.int32)
     found = np.empty(min(chunk, max(n, 1)), dtype=np.int64)  # neighbours found by the scan
     counts = np.empty(min(chunk, max(n, 1)), dtype=np.int64)  # ... and listed
-    own = np.full(n if exclude_self else 0, -1, dtype=np.int64)  # the query's own slot, where it is left out
+    own = np.full(n if exclude_self else 0, -1, dtype=np.int64)  # the query's own slot
     if exclude_self:
         for s in prange(order.shape[0]):
             j = order[s]
             dx = xq[j, 0] - xs_sorted[s, 0]
             dy = xq[j, 1] - xs_sorted[s, 1]
             dz = xq[j, 2] - xs_sorted[s, 2]
-            if dx * dx + dy * dy + dz * dz < r2max:  # the scan's test: found, so left out
+            if forward or dx * dx + dy * dy + dz * dz < r2max:  # the full scan's test: found, so left out
                 own[j] = s
+    skip_own = exclude_self and not forward  # the full scan lists the query's own slot
     for c0 in range(0, n, chunk):
         m = min(chunk, n - c0)
         for t in prange(m):
-            found[t] = _scan_row(c0 + t, xq, xs_sorted, start, lo, cell, dims, period, periodic, r2max, scratch,
+            i = c0 + t
+            o = own[i] if exclude_self else -1
+            found[t] = _scan_row(i, o, forward, xq, xs_sorted, start, lo, cell, dims, period, periodic, r2max, scratch,
                                  t * width, width)
-            counts[t] = found[t] - (exclude_self and own[c0 + t] >= 0)
+            counts[t] = found[t] - (skip_own and o >= 0)
         for t in range(m):
             nbr_start[c0 + t + 1] = nbr_start[c0 + t] + counts[t]
         total = nbr_start[c0 + m]
@@ -348,18 +389,60 @@ def _query(xq, xs_sorted, start, order, lo, cell, dims, period, radius, exclude_
             i = c0 + t
             k = found[t]
             p = nbr_start[i]
-            skip = own[i] if exclude_self else -1
+            o = own[i] if exclude_self else -1
+            skip = o if skip_own else -1
             if k <= width:
                 row = scratch[t * width:t * width + k]
             else:
                 row = np.empty(k, dtype=np.int32)
-                _scan_row(i, xq, xs_sorted, start, lo, cell, dims, period, periodic, r2max, row, 0, k)
+                _scan_row(i, o, forward, xq, xs_sorted, start, lo, cell, dims, period, periodic, r2max, row, 0, k)
             for q in range(k):
                 sl = row[q]
                 if sl != skip:  # false once a row at most: predicted
                     idx[p] = order[sl]
                     p += 1
     return nbr_start, idx
+
+
+@njit(**PARALLEL)
+def _mirror(start, idx, nchunks):
+    """Symmetric lists from half lists (each pair in one of its two rows): row i gets its own
+    entries, then every k whose row lists i, in order of k. The rows are cut into
+    ``nchunks`` blocks; each block counts the entries it gives every row (a histogram of its
+    own), so the scatter runs in parallel, each block into slots of its own, and the
+    result does not depend on the threads."""
+    n = start.shape[0] - 1
+    bounds = np.empty(nchunks + 1, dtype=np.int64)
+    for t in range(nchunks + 1):
+        bounds[t] = (n * t) // nchunks
+    given = np.zeros((nchunks, n), dtype=np.int32)
+    for t in prange(nchunks):
+        for s in range(start[bounds[t]], start[bounds[t + 1]]):
+            given[t, idx[s]] += 1
+    full = np.empty(n + 1, dtype=np.int64)
+    full[0] = 0
+    for i in range(n):
+        c = start[i + 1] - start[i]
+        for t in range(nchunks):
+            c += given[t, i]
+        full[i + 1] = full[i] + c
+    for j in prange(n):  # counts -> each block's first slot in row j
+        o = full[j] + start[j + 1] - start[j]
+        for t in range(nchunks):
+            c = given[t, j]
+            given[t, j] = o
+            o += c
+    out = np.empty(full[n], dtype=np.int32)
+    for t in prange(nchunks):
+        for i in range(bounds[t], bounds[t + 1]):
+            p = full[i]
+            for s in range(start[i], start[i + 1]):
+                j = idx[s]
+                out[p] = j
+                p += 1
+                out[given[t, j]] = i
+                given[t, j] += 1
+    return full, out
 
 
 #: scratch row width of the query (neighbours per query held before packing); the cubic
@@ -389,7 +472,10 @@ def query(xq: np.ndarray, xs: np.ndarray, cells: CellIndex, grid: Grid, radius: 
     Returns
     -------
     NeighborList
-        Within one query's list, sources come in cell order (not sorted by index).
+        Within one query's list, sources come in cell order (not sorted by index); with
+        ``exclude_self`` on a grid without periodic axes, first those that the half search
+        found from this query, in cell order, then those that found it, by index (the same
+        on every run with the same number of Numba threads).
     """
     if radius > float(np.min(grid.cell)) * (1 + 1e-12):
         raise ValueError(f"search radius {radius} exceeds the grid cell {np.min(grid.cell)}")
@@ -397,9 +483,16 @@ def query(xq: np.ndarray, xs: np.ndarray, cells: CellIndex, grid: Grid, radius: 
         capacity = 40 * xq.shape[0]
     if cells.order.shape[0] != xs.shape[0]:
         raise ValueError(f"cells hold {cells.order.shape[0]} points, the sources {xs.shape[0]}")
+    # the queries are the sources on a grid without periodic axes: search half the pairs
+    # (each in one of its two rows) and mirror them (110k dam break 55 -> 35 ms, median of 30
+    # calls side by side); wrapped stencils keep the full search
+    forward = bool(exclude_self and not np.any(grid.period > 0.0))
     start, buf = _query(xq, cells.points, cells.start, cells.order, grid.lo, grid.cell, grid.dims,
-                        grid.period, float(radius), exclude_self, int(capacity), _WIDTH, _CHUNK)
+                        grid.period, float(radius), exclude_self, forward,
+                        int(capacity) // 2 + 1024 if forward else int(capacity), _WIDTH, _CHUNK)
     total = int(start[-1])
+    if forward:
+        return NeighborList(*_mirror(start, buf[:total], max(numba.get_num_threads(), 1)))
     idx = buf[:total]
     if buf.shape[0] > 1.25 * total + 1024:
         idx = idx.copy()  # a generous guess: do not keep its unused tail
