@@ -58,6 +58,23 @@ def test_self_left_out_by_index_with_coincident_and_nan_points():
     assert got[20].size == 0 and not any(20 in row for row in got)
 
 
+def test_lattice_on_cell_faces_matches_brute_force():
+    """A lattice that the cells cut through (a corner of the 1M dam break and its Verlet
+    search: spacing 4 mm from 2 mm, cells of 8.8 mm on the fluid's block, 90,000 of the 1M
+    particles on cell faces): the half search must place each query in the cell it was
+    binned in. Recomputed from the position, the cell of a point on a face came out one
+    lower for some points (the division compiled another way), and some pairs were
+    listed twice."""
+    g = 0.002 + 0.004 * np.arange(18)
+    X, Y, Z = np.meshgrid(g, g[:9], g[:7], indexing="ij")
+    x = np.stack([X.ravel(), Y.ravel(), Z.ravel()], 1)
+    grid = Grid.build([-0.038] * 3, [1.238, 0.438, 1.244], 0.0088).covering(x)
+    nl = query(x, x, bin_points(x, grid), grid, 0.0088, exclude_self=True)
+    ref = brute_force(x, x, 0.0088, exclude_self=True)
+    assert nl.idx.shape[0] == sum(len(r) for r in ref)
+    assert all(np.array_equal(a, b) for a, b in zip(_as_sets(nl), ref))
+
+
 def test_two_sets_with_walls_and_points_outside_domain():
     rng = np.random.default_rng(2)
     lo, hi = np.zeros(3), np.ones(3)

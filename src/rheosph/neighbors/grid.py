@@ -304,12 +304,21 @@ def _scan_bounded(i, xq, xs_sorted, start, lo, cell, dims, r2max, out, pos, cap)
 
 
 @njit(**DEVICE)
-def _scan_forward(i, own, xq, xs_sorted, start, lo, cell, dims, r2max, out, pos, cap):
+def _scan_forward(i, own, xq, xs_sorted, start, dims, r2max, out, pos, cap):
     """Half of ``_scan_bounded`` for a query that is source ``order[own] = i`` itself: the
     slots after its own in its column's run, and the runs of the columns after its own in
     key order, (cx, cy + 1) and (cx + 1, cy - 1 .. cy + 1). Every pair of points is found
-    by exactly one of the two, so the candidates are halved; ``_mirror`` completes the lists."""
-    cx, cy, cz = _cell_of(xq, i, lo, cell, dims)
+    by exactly one of the two, so the candidates are halved; ``_mirror`` completes the lists.
+
+    The query's cell is the one it was binned in, found from its slot: recomputed from its
+    position it can differ by one for a point on a cell face (the division may be compiled
+    as a multiplication by the reciprocal in one kernel and not in the other; on the 1M
+    dam break's lattice 90,000 points lie on faces), and the half stencil of a neighbouring
+    cell finds some pairs twice."""
+    key = np.searchsorted(start, own, side="right") - 1  # start[key] <= own < start[key + 1]
+    cz = key % dims[2]
+    cy = (key // dims[2]) % dims[1]
+    cx = key // (dims[1] * dims[2])
     qx = xq[i, 0]
     qy = xq[i, 1]
     qz = xq[i, 2]
@@ -332,7 +341,7 @@ def _scan_row(i, own, forward, xq, xs_sorted, start, lo, cell, dims, period, per
     """``_scan_forward`` for a half search, else ``_scan`` on a grid with a periodic axis and
     ``_scan_bounded`` on one without."""
     if forward:
-        return _scan_forward(i, own, xq, xs_sorted, start, lo, cell, dims, r2max, out, pos, cap)
+        return _scan_forward(i, own, xq, xs_sorted, start, dims, r2max, out, pos, cap)
     if periodic:
         return _scan(i, xq, xs_sorted, start, lo, cell, dims, period, r2max, out, pos, cap)
     return _scan_bounded(i, xq, xs_sorted, start, lo, cell, dims, r2max, out, pos, cap)
