@@ -275,7 +275,8 @@ def _scan_run(qx, qy, qz, xs_sorted, s0, s1, r2max, out, pos, cnt, cap):
     """The candidate loop over the cell-sorted slots [s0, s1) for the query at (qx, qy, qz):
     writes every candidate to the next free slot of ``out[pos:pos + cap]`` and advances
     ``cnt`` for a neighbour only (branch-free: the distance test is mispredicted too often
-    to branch on; 14-18 % faster at 110k particles, measured). Returns the new count."""
+    to branch on; 14-18 % faster at 110k particles, measured). Returns the new count.
+    ``_scan`` has the periodic twin of this loop, with the minimum image per candidate."""
     for s in range(np.uint64(s0), np.uint64(s1)):  # unsigned: no negative-index wrap code
         dx = qx - xs_sorted[s, 0]
         dy = qy - xs_sorted[s, 1]
@@ -419,7 +420,7 @@ def _mirror(start, idx, nchunks):
     entries, then every k whose row lists i, in order of k. The rows are cut into
     ``nchunks`` blocks; each block counts the entries it gives every row (a histogram of its
     own), so the scatter runs in parallel, each block into slots of its own, and the
-    result does not depend on the threads."""
+    result depends on ``nchunks`` only, not on how the blocks are scheduled."""
     n = start.shape[0] - 1
     bounds = np.empty(nchunks + 1, dtype=np.int64)
     for t in range(nchunks + 1):
@@ -493,8 +494,8 @@ def query(xq: np.ndarray, xs: np.ndarray, cells: CellIndex, grid: Grid, radius: 
     if cells.order.shape[0] != xs.shape[0]:
         raise ValueError(f"cells hold {cells.order.shape[0]} points, the sources {xs.shape[0]}")
     # the queries are the sources on a grid without periodic axes: search half the pairs
-    # (each in one of its two rows) and mirror them (110k dam break 55 -> 35 ms, median of 30
-    # calls side by side); wrapped stencils keep the full search
+    # (each in one of its two rows) and mirror them (110k dam break: 55 -> 35 ms as a
+    # prototype, 41.5 ms here, medians of 30 calls); wrapped stencils keep the full search
     forward = bool(exclude_self and not np.any(grid.period > 0.0))
     start, buf = _query(xq, cells.points, cells.start, cells.order, grid.lo, grid.cell, grid.dims,
                         grid.period, float(radius), exclude_self, forward,
