@@ -4,6 +4,7 @@ import numpy as np
 from numba import njit, prange
 
 from .._numba import DEVICE, PARALLEL
+from .grid import _cell_of
 
 
 @njit(**DEVICE)
@@ -23,9 +24,7 @@ def _morton_keys(x, lo, cell, dims):
     n = x.shape[0]
     key = np.empty(n, dtype=np.int64)
     for i in prange(n):
-        cx = min(max(int(np.floor((x[i, 0] - lo[0]) / cell[0])), 0), dims[0] - 1)
-        cy = min(max(int(np.floor((x[i, 1] - lo[1]) / cell[1])), 0), dims[1] - 1)
-        cz = min(max(int(np.floor((x[i, 2] - lo[2]) / cell[2])), 0), dims[2] - 1)
+        cx, cy, cz = _cell_of(x, i, lo, cell, dims)  # the clamped cell, as binning computes it
         key[i] = _spread21(cx) | (_spread21(cy) << 1) | (_spread21(cz) << 2)
     return key
 
