@@ -4,8 +4,8 @@ Carreau-Yasuda fluid at three resolutions, against the references of tests/test_
     python benchmarks/validate.py               # 5, 10, 20 layers across the channel
     python benchmarks/validate.py --layers 10 20 40
 
-Prints the L2 error of the layer-averaged velocity relative to the peak velocity and the
-observed order of convergence between successive resolutions.
+Prints the L2 and the largest error of the layer-averaged velocity relative to the peak
+velocity, and the observed order of convergence of the L2 error between successive resolutions.
 """
 
 import argparse
@@ -26,7 +26,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--layers", type=int, nargs="+", default=[5, 10, 20])
     args = ap.parse_args(argv)
-    print(f"{'fluid':<16} {'layers':>6} {'particles':>9} {'L2/peak':>9} {'order':>6} {'CG its/step':>11} {'s':>6}")
+    print(f"{'fluid':<16} {'layers':>6} {'particles':>9} {'L2/peak':>9} {'max/peak':>9} {'order':>6} {'CG its/step':>11} {'s':>6}")
     for name, (rheology, g, end) in CASES.items():
         prev = None
         for n in args.layers:
@@ -36,9 +36,10 @@ def main(argv=None) -> int:
             z, u = layer_profile(sim)
             ref = steady_reference(rheology, g, z)
             err = float(np.sqrt(np.mean((u - ref) ** 2)) / ref.max())
+            worst = float(np.abs(u - ref).max() / ref.max())
             order = "" if prev is None else f"{math.log(prev[1] / err) / math.log(n / prev[0]):6.2f}"
             its = np.mean([st.viscosity_iterations for st in sim.stats])
-            print(f"{name:<16} {n:>6} {sim.particles.n:>9} {err:>9.4f} {order:>6} {its:>11.1f} "
+            print(f"{name:<16} {n:>6} {sim.particles.n:>9} {err:>9.4f} {worst:>9.4f} {order:>6} {its:>11.1f} "
                   f"{time.perf_counter() - t0:>6.1f}", flush=True)
             prev = (n, err)
     return 0

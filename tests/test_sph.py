@@ -258,3 +258,43 @@ def test_within_support_without_the_self_pair_adds_its_density_term():
 
 def _csr(lists):
     return lists.start, lists.idx
+
+
+@pytest.mark.parametrize("kernel,ratio", [("cubic_spline", 2.0), ("cubic_spline", 3.0), ("wendland_c2", 2.0)])
+def test_morris_laplacian_of_a_quadratic_is_exact_in_the_lattice_interior(kernel, ratio):
+    """With ``morris_lattice_scale`` the pair Laplacian of v = (z^2 / 2 + x y, 0, 0) is nu (1, 0, 0)
+    at interior lattice particles (it is exact for quadratics on the lattice by construction of
+    the factor, for any spacing); the bare pair sum misses it by the factor, which is not
+    1 (1.3 % at h = 2 spacing with the cubic spline)."""
+    from rheosph.sph import laplacian_viscous_accel, morris_lattice_scale
+
+    kid = kernel_id(kernel)
+    s = 0.05
+    h = ratio * s
+    x = lattice(14, s)
+    rho0, nu = 1000.0, 0.3
+    grid = Grid.build(x.min(0) - h, x.max(0) + h, h)
+    ff = query(x, x, bin_points(x, grid), grid, h)
+    d = Discretisation.build(x, np.zeros((0, 3)), ff, query(x, np.zeros((0, 3)), bin_points(np.zeros((0, 3)), grid),
+                             grid, h), query(np.zeros((0, 3)), x, bin_points(x, grid), grid, h),
+                             1.0, np.zeros(0), np.zeros(0), h, kid, grid.period)
+    # lattice mass: an interior particle at exactly rho0
+    m = rho0 / sum(KERNELS[kernel][0](float(np.linalg.norm(k)) * s, h)
+                   for k in np.ndindex(9, 9, 9) for k in [np.array(k) - 4] if np.linalg.norm(k) * s < h)
+    v = np.zeros_like(x)
+    v[:, 0] = 0.5 * x[:, 2] ** 2 + x[:, 0] * x[:, 1]
+    rho = np.full(len(x), rho0)
+    mu = np.full(len(x), rho0 * nu)
+    scale = morris_lattice_scale(s, h, kid)
+    inner = np.all((x > 0.1 + h) & (x < 0.7 - h), axis=1)
+    assert inner.sum() > 8
+    out = {}
+    for c in (1.0, scale):
+        a = np.zeros_like(x)
+        laplacian_viscous_accel(d.x, v, rho, mu, d.xb, *d.fluid_factor_lists, m, d.psi_b, 1.0, d.h, d.period, a, c)
+        out[c] = a[inner]
+    np.testing.assert_allclose(out[scale][:, 0], nu, rtol=1e-6)  # the pair factors are float32
+    np.testing.assert_allclose(out[scale][:, 1:], 0.0, atol=1e-6 * nu)
+    assert out[1.0][:, 0].mean() / nu == pytest.approx(1.0 / scale, rel=1e-6)
+    if (kernel, ratio) == ("cubic_spline", 2.0):
+        assert abs(1.0 / scale - 1.0) > 0.01

@@ -21,17 +21,20 @@ from rheosph.rheology import from_config
 H = 0.1  # channel height [m]
 
 
-def channel(n_layers, rheology, g, end, dt=1e-3, method="auto"):
+def channel(n_layers, rheology, g, end, dt=1e-3, method="auto", nu=None):
+    """A body-force channel; ``nu`` [m^2/s] instead of ``rheology``: a Newtonian fluid given by
+    ``material.viscosity`` at the default (adaptive) time stepping."""
     s = H / n_layers
     L = 8 * s
+    time = {"mode": "fixed", "dt": dt, "end": end} if nu is None else {"end": end}
     return load_scene({
         "particles": {"spacing": s},
-        "material": {"rheology": rheology},
+        "material": {"rheology": rheology} if nu is None else {"viscosity": nu},
         "fluid": [{"shape": "box", "min": [0, 0, 0], "max": [L, L, H]}],
         "boundary": [{"type": "box", "min": [0, 0, 0], "max": [L, L, H], "open_top": False}],
         "domain": {"min": [0, 0, -4 * s], "max": [L, L, H + 4 * s], "periodic": [True, True, False]},
         "forces": {"gravity": [0, 0, 0], "body_acceleration": [g, 0, 0]},
-        "time": {"mode": "fixed", "dt": dt, "end": end},
+        "time": time,
         "viscosity": {"method": method},
     })
 
@@ -92,6 +95,39 @@ def test_newtonian_channel_converges_with_resolution():
     assert errs[0] > errs[1] > errs[2]
     assert errs[2] < 0.01
     assert math.log(errs[0] / errs[2], 4) > 1.0  # observed order > 1
+
+
+def test_newtonian_channel_from_material_viscosity_runs_implicit_and_converges():
+    """A Newtonian fluid given by ``material.viscosity`` (no rheology block) at the default
+    settings: ``viscosity.method = "auto"`` takes the implicit solve (the explicit limit would
+    cut the step), and the steady profile matches the parabola within 1 % of u_max at 20 layers,
+    converging at second order (the pair Laplacian is normalised on the lattice)."""
+    nu, g = 1.0, 8.0
+    worst = []
+    for n in (10, 20, 40):
+        sim = Simulation(channel(n, None, g, 0.05, nu=nu))
+        assert sim.implicit_viscosity
+        sim.run()
+        z, u = layer_profile(sim)
+        ref = g / (2 * nu) * z * (H - z)
+        worst.append(np.abs(u - ref).max() / (g * H**2 / (8 * nu)))
+    assert worst[1] <= 0.01
+    assert worst[0] > worst[1] > worst[2]
+    assert math.log(worst[0] / worst[2], 4) > 1.5
+
+
+def test_explicit_viscous_step_is_stable_at_its_own_step():
+    """viscosity.method = "explicit" with a viscous Newtonian fluid: the automatic step is cut
+    to the explicit limit (0.025 rho0 h^2 / mu), and at that step the start-up flow is stable and
+    follows the series solution (at 0.1 rho0 h^2 / mu this channel failed at step 57 with the
+    density 43 % above rest)."""
+    nu, g = 1.0, 8.0
+    sim = Simulation(channel(20, None, g, 1e-3, method="explicit", nu=nu))
+    assert not sim.implicit_viscosity and sim.dt == pytest.approx(0.025 * (2 * H / 20) ** 2 / nu)
+    sim.run()
+    z, u = layer_profile(sim)
+    peak = g * H**2 / (8 * nu)
+    assert np.abs(u - startup_series(z, sim.time, g, nu)).max() < 0.02 * peak
 
 
 def startup_series(z, t, g, nu, terms=200):

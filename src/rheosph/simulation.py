@@ -16,6 +16,7 @@ from .neighbors import Grid
 from .pressure import PressureProjection
 from .pressure.eos import EquationOfState
 from .scene import build_particles
+from .sph import morris_lattice_scale
 from .state import BoundaryState, ParticleState
 from .timestep import NeighborSearch, Stepper, cfl_time_step
 from .viscosity import ExplicitViscosity, ImplicitViscosity
@@ -102,17 +103,24 @@ class Simulation:
             pressure = PressureProjection(rho_wall, pr.eta, pr.min_iterations, pr.max_iterations, pr.warm_start,
                                           divergence_min_iterations=pr.divergence_min_iterations)
         vc = scene.viscosity
+        tc = scene.time
+        lap_scale = morris_lattice_scale(self.spacing, self.h, kid)
+        # "auto": implicit for a rheology model, and for a Newtonian fluid whose explicit viscous
+        # step limit would cut the time step (a viscous Newtonian fluid); explicit otherwise (water)
+        mu0 = mat.dynamic_factor() * float(model.viscosity(np.zeros(1))[0])
+        step_wanted = float(tc.dt) if tc.mode == "fixed" else float(tc.dt_max)
+        cuts_step = viscous_dt_limit(self.h, self.rho0, mu0) < step_wanted
         implicit = scene.solver == "implicit" and (
-            vc.method == "implicit" or (vc.method == "auto" and mat.rheology is not None))
+            vc.method == "implicit" or (vc.method == "auto" and (mat.rheology is not None or cuts_step)))
         if implicit:
             viscosity = ImplicitViscosity(model, mat.dynamic_factor(), vc.tolerance, vc.max_iterations,
-                                          vc.nonlinear_iterations, vc.wall_friction)
+                                          vc.nonlinear_iterations, vc.wall_friction, scale=lap_scale)
         else:
             # the explicit step uses the same pair operator as the implicit solve, so that the
             # two differ only in the time integration (the paper's Table 3 comparison)
             viscosity = ExplicitViscosity(vc.wall_friction, form="laplacian",
                                           model=model if mat.rheology is not None else None,
-                                          dynamic_factor=mat.dynamic_factor())
+                                          dynamic_factor=mat.dynamic_factor(), scale=lap_scale)
         self.implicit_viscosity = implicit
         confine = BoxConfinement(
             [(b.min, b.max, b.n_layers(pc.smoothing_ratio) * self.spacing, b.open_top)
@@ -123,7 +131,6 @@ class Simulation:
                                 pressure, viscosity, self.domain, scene.neighbors.sort_every, confine,
                                 max_density_error=pr.max_density_error)
 
-        tc = scene.time
         self._fixed = tc.mode == "fixed"
         self._dt_max = float(tc.dt_max)
         mu_max = float(np.max(self.particles.mu)) if self.particles.n else 0.0

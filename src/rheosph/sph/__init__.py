@@ -16,6 +16,8 @@ periodic axes), ``v_ij = v_i - v_j``, ``gradW_ij = grad_i W(x_ij) = dW(r) x_ij /
 
 from .context import Discretisation
 from .operators import (
+    MORRIS_EPS,
+    morris_lattice_scale,
     density_alpha,
     density_alpha_walls,
     grad_factors,
@@ -29,6 +31,8 @@ from .operators import (
 from .wall_pressure import add_divergence_of_uniform, divergence_all, pressure_accel_walls, wall_density, wall_diagonal
 
 __all__ = [
+    "MORRIS_EPS",
+    "morris_lattice_scale",
     "add_divergence_of_uniform",
     "Discretisation",
     "density_alpha",

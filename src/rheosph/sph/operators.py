@@ -380,17 +380,51 @@ def viscous_accel(x, rho, sigma, xb, ff_start, ff_idx, ff_f, fb_start, fb_idx, f
         out[i, 2] = az * inv
 
 
+#: Regulariser of the Morris pair Laplacian, r^2 + MORRIS_EPS h^2 (h the support radius): the
+#: usual 0.01 times the squared smoothing length h/2. With 0.01 h^2 (four times more) the
+#: lattice's nearest pairs (r = h/2) were weighted 4 % low and a Newtonian channel ran about
+#: 0.8 % too fast at every resolution (measured, docs/method.md).
+MORRIS_EPS = 0.0025
+
+
+def morris_lattice_scale(spacing, h, kid):
+    """Factor [1] that makes the Morris pair Laplacian exact for a quadratic field in the
+    interior of a cubic lattice of ``spacing`` [m] with support ``h`` [m], kernel id ``kid``.
+
+    The pair sum approximates the Laplacian only up to a factor set by h / spacing, the
+    kernel and the regulariser (the lattice sum is not the integral): at h = 2 spacing with
+    the cubic spline it is 1.3 % too strong with MORRIS_EPS = 0.0025 and 0.8 % too weak with
+    0.01, at every resolution, so channel flows did not converge below that (measured). As
+    ``lattice_mass`` does for the density, the factor is computed once from the lattice:
+    1 / L(z^2 / 2) with V = 1 / sum W, the lattice volume of a particle.
+    """
+    from ..kernels import kernel_derivative, kernel_value
+
+    k = int(math.ceil(h / spacing))
+    r1 = np.arange(-k, k + 1) * spacing
+    gx, gy, gz = np.meshgrid(r1, r1, r1, indexing="ij")
+    r = np.sqrt(gx**2 + gy**2 + gz**2).ravel()
+    z2 = (gz**2).ravel()
+    inside = (r > 0.0) & (r < h)
+    volume = 1.0 / sum(kernel_value(kid, float(q), float(h)) for q in r[r < h])
+    lap = 0.0
+    for q, zz in zip(r[inside], z2[inside]):
+        f = kernel_derivative(kid, float(q), float(h)) / q
+        lap -= volume * zz * f * q * q / (q * q + MORRIS_EPS * h * h)
+    return 1.0 / lap
+
+
 @njit(**PARALLEL)
 def laplacian_viscous_accel(x, v, rho, mu, xb, ff_start, ff_idx, ff_f, fb_start, fb_idx, fb_f, m, psi_b, wall,
-                            h, period, out):
+                            h, period, out, scale):
     """Viscous acceleration of Morris, Fox & Zhu 1997 [m/s^2] for dynamic viscosity mu [Pa s]:
 
     .. math::
 
         a_i = \\sum_j \\frac{m (\\mu_i + \\mu_j)}{\\rho_i \\rho_j}
-              \\frac{x_{ij} \\cdot \\nabla W_{ij}}{r_{ij}^2 + 0.01 h^2} v_{ij}
+              \\frac{x_{ij} \\cdot \\nabla W_{ij}}{r_{ij}^2 + \\epsilon h^2} v_{ij}
               + w \\sum_b \\frac{2 \\psi_b \\mu_i}{\\rho_i^2}
-              \\frac{x_{ib} \\cdot \\nabla W_{ib}}{r_{ib}^2 + 0.01 h^2} (v_i - v_b)
+              \\frac{x_{ib} \\cdot \\nabla W_{ib}}{r_{ib}^2 + \\epsilon h^2} (v_i - v_b)
 
     The pair form of mu Laplacian(v): it acts on every pair's velocity difference, so it
     damps particle-scale noise that the strain-rate form (two first derivatives) cannot
@@ -402,11 +436,11 @@ def laplacian_viscous_accel(x, v, rho, mu, xb, ff_start, ff_idx, ff_f, fb_start,
     and a Poiseuille channel of 10 layers ran 22 % too fast; mirroring all of v_i fixed that
     but raised the floor pressure of a tank at rest by 7 % (both measured). Pairwise antisymmetric: fluid-fluid terms
     conserve linear momentum. ``ff_f``, ``fb_f``: pair factors dW/r (``grad_factors``), so that
-    x_ij . gradW_ij = factor r_ij^2.
+    x_ij . gradW_ij = factor r_ij^2. ``scale``: ``morris_lattice_scale`` (1: the bare pair sum).
     """
     per = (period[0], period[1], period[2])  # a tuple: no reference counting per pair
     n = x.shape[0]
-    eps2 = 0.01 * h * h
+    eps2 = MORRIS_EPS * h * h
     for i in prange(n):
         xi0 = x[i, 0]
         xi1 = x[i, 1]
@@ -458,6 +492,6 @@ def laplacian_viscous_accel(x, v, rho, mu, xb, ff_start, ff_idx, ff_f, fb_start,
                 ax += f * tx
                 ay += f * ty
                 az += f * tz
-        out[i, 0] = ax
-        out[i, 1] = ay
-        out[i, 2] = az
+        out[i, 0] = scale * ax
+        out[i, 1] = scale * ay
+        out[i, 2] = scale * az

@@ -25,7 +25,7 @@ def stress_from_strain(gamma, mu, sigma, gamma_dot):
                 sigma[i, c] = mu[i] * gamma[i, c]
 
 
-def viscous_dt_limit(h, rho0, mu_max, factor=0.1):
+def viscous_dt_limit(h, rho0, mu_max, factor=0.025):
     """Largest stable explicit step [s]: factor * rho0 h^2 / mu_max (inf for mu_max = 0)."""
     if mu_max <= 0.0:
         return math.inf
@@ -47,10 +47,13 @@ class ExplicitViscosity:
         (the explicit baseline of Andrade et al. 2014).
     dynamic_factor : float
         rho0 when the model gives kinematic viscosity [m^2/s], 1 when dynamic [Pa s].
+    scale : float
+        Lattice normalisation of the pair Laplacian (``sph.morris_lattice_scale``).
     """
 
-    def __init__(self, wall=1.0, form="strain", model=None, dynamic_factor=1.0):
+    def __init__(self, wall=1.0, form="strain", model=None, dynamic_factor=1.0, scale=1.0):
         self.wall = float(wall)
+        self.scale = float(scale)
         self.form = form
         self.model = model
         self.dynamic_factor = float(dynamic_factor)
@@ -89,7 +92,7 @@ class ExplicitViscosity:
         if np.any(mu):
             if self.form == "laplacian":
                 laplacian_viscous_accel(d.x, v, rho, mu, d.xb, *d.fluid_factor_lists, d.m, d.psi_b, self.wall, d.h,
-                                        d.period, self._acc)
+                                        d.period, self._acc, self.scale)
             else:
                 viscous_accel(d.x, rho, self._sigma, d.xb, *d.fluid_factor_lists, d.m, d.vol_b, self.wall,
                               d.period, self._acc)

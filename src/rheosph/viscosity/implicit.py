@@ -4,7 +4,7 @@ The viscosity of each particle comes from its shear rate, the Frobenius norm of 
 strain-rate tensor (Eq. 9 and 22, ``sph.strain_rate``), through the rheology model
 (Eq. 3 for Carreau-Yasuda). The viscous acceleration is the pair form
 
-    a_i = sum_j m (mu_i + mu_j) / (rho_i rho_j) (x_ij . gradW_ij) / (r_ij^2 + 0.01 h^2) v_ij
+    a_i = sum_j m (mu_i + mu_j) / (rho_i rho_j) (x_ij . gradW_ij) / (r_ij^2 + eps h^2), eps = MORRIS_EPS v_ij
 
 (Morris et al. 1997, with a no-slip wall term). For the new velocity u the system
 
@@ -39,16 +39,16 @@ import numpy as np
 from numba import njit, prange
 
 from .._numba import PARALLEL
-from ..sph import laplacian_viscous_accel, pair_offset, strain_rate
+from ..sph import MORRIS_EPS, laplacian_viscous_accel, pair_offset, strain_rate
 
 
 @njit(**PARALLEL)
 def _jacobi_diagonal(x, rho, mu, xb, ff_start, ff_idx, ff_f, fb_start, fb_idx, fb_f, m, vol_b, wall, h, period, dt,
-                     out):
+                     out, scale):
     """Preconditioner: 1 + dt times the diagonal of the pair (Morris) Laplacian with the same
     mu, which has the scale of the diagonal of dt G^T mu G / m."""
     per = (period[0], period[1], period[2])  # a tuple: no reference counting per pair
-    eps2 = 0.01 * h * h
+    eps2 = MORRIS_EPS * h * h
     for i in prange(x.shape[0]):
         acc = 0.0
         xi0 = x[i, 0]
@@ -68,7 +68,7 @@ def _jacobi_diagonal(x, rho, mu, xb, ff_start, ff_idx, ff_f, fb_start, fb_idx, f
             dx, dy, dz = pair_offset(xi0, xi1, xi2, xb, b, per)
             r2 = dx * dx + dy * dy + dz * dz
             acc -= wall * 4.0 * vol_b[b] * mu_i / rho_i * fb_f[s] * r2 / (r2 + eps2)
-        out[i] = 1.0 + dt * acc
+        out[i] = 1.0 + dt * scale * acc
 
 
 @njit(**PARALLEL)
@@ -150,7 +150,8 @@ class ImplicitViscosity:
     """
 
     def __init__(self, model, dynamic_factor=1.0, tolerance=1e-6, max_iterations=300, nonlinear_iterations=1,
-                 wall=1.0):
+                 wall=1.0, scale=1.0):
+        self.scale = float(scale)  # morris_lattice_scale
         self.model = model
         self.dynamic_factor = float(dynamic_factor)
         self.tolerance = float(tolerance)
@@ -175,7 +176,7 @@ class ImplicitViscosity:
     def _viscous_accel(self, d, u, rho, mu):
         """a_mu(u) into ``self._acc``: the pair form of the viscous acceleration; A u = u - dt a_mu(u)."""
         laplacian_viscous_accel(d.x, u, rho, mu, d.xb, *d.fluid_factor_lists, d.m, d.psi_b, self.wall, d.h,
-                                d.period, self._acc)
+                                d.period, self._acc, self.scale)
         return self._acc
 
     def update_viscosity(self, d, u, rho, mu, gamma_dot):
@@ -207,7 +208,7 @@ class ImplicitViscosity:
             rel = math.sqrt(rr) / bnorm
             if rel > self.tolerance:  # the preconditioner only when there is something to solve
                 _jacobi_diagonal(d.x, rho, mu, d.xb, *d.fluid_factor_lists, d.m, d.vol_b, self.wall, d.h, d.period,
-                                 dt, self._diag)
+                                 dt, self._diag, self.scale)
                 rz = _cg_precondition(r, self._diag, p)
             while rel > self.tolerance and it < self.max_iterations:
                 pAp = _cg_curvature(p, self._viscous_accel(d, p, rho, mu), dt)
