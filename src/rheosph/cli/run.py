@@ -21,7 +21,7 @@ from rich.text import Text
 
 from rheosph.cli.progress import RunMonitor, make_progress
 from rheosph.errors import SimulationError
-from rheosph.io import FrameWriter, StatsWriter, write_config
+from rheosph.io import FrameWriter, ProbeWriter, StatsWriter, probes_from_scene, write_config
 
 __all__ = ["add_parser", "cmd_run", "slugify"]
 
@@ -52,7 +52,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         "run",
         help="run a scene and write frames, stats.csv and config.json",
         description="Run a scene. Output folder: frames/*.vtp + series.pvd (ParaView), "
-        "boundary.vtp, stats.csv (one row per step), config.json (the resolved scene).",
+        "boundary.vtp, stats.csv (one row per step), probes.csv (the scene's [[probe]] "
+        "entries, one row per sample time), config.json (the resolved scene).",
     )
     p.add_argument(
         "scene",
@@ -113,6 +114,19 @@ def _scene_source(text: str):
     return text
 
 
+def _probe_writer(out_dir: Path, scene) -> ProbeWriter | None:
+    """The ``probes.csv`` writer of the scene's ``[[probe]]`` entries (sampled every
+    ``output.interval`` unless a probe sets its own), or None without probes; a
+    ``probes.csv`` left by an earlier run into the folder is removed then, so the folder
+    describes this run only."""
+    configs = list(getattr(scene, "probe", None) or [])
+    path = out_dir / "probes.csv"
+    if not configs:
+        path.unlink(missing_ok=True)
+        return None
+    return ProbeWriter(path, probes_from_scene(configs), scene.output.interval)
+
+
 def cmd_run(args: argparse.Namespace, console: Console, err_console: Console) -> int:
     """Execute ``rheosph run``; returns the exit status.
 
@@ -147,6 +161,13 @@ def cmd_run(args: argparse.Namespace, console: Console, err_console: Console) ->
 
     frames = FrameWriter(out_dir, scene.output.interval, scene.output.fields)
     frames.start(sim)
+    probe_writer = _probe_writer(out_dir, scene)
+    if probe_writer is not None:
+        try:
+            probe_writer.start(sim)
+        except BaseException:
+            probe_writer.close()
+            raise
     stats_writer = StatsWriter(out_dir / "stats.csv")
     # a live bar only on a terminal; a log file gets the header and the summary
     progress = make_progress(console) if (not args.quiet and console.is_terminal) else None
@@ -155,6 +176,8 @@ def cmd_run(args: argparse.Namespace, console: Console, err_console: Console) ->
     )
     # stats first: a row reaches stats.csv even if writing the frame then fails
     callbacks = [stats_writer, frames, monitor]
+    if probe_writer is not None:
+        callbacks.insert(2, probe_writer)
     try:
         if progress is not None:
             with progress:
@@ -169,7 +192,8 @@ def cmd_run(args: argparse.Namespace, console: Console, err_console: Console) ->
         err_console.print(
             Text(
                 f"frames written so far are kept in {out_dir} ({len(frames.frames)} frames, "
-                f"{stats_writer.rows} rows in stats.csv)",
+                f"{stats_writer.rows} rows in stats.csv"
+                + (f", {probe_writer.rows} in probes.csv)" if probe_writer is not None else ")"),
                 style="red",
             ),
             soft_wrap=True,
@@ -188,6 +212,8 @@ def cmd_run(args: argparse.Namespace, console: Console, err_console: Console) ->
     finally:
         stats_writer.close()
         frames.close()
+        if probe_writer is not None:
+            probe_writer.close()
 
     if not args.quiet:
         console.print(monitor.summary(out_dir, title=f"{scene.name}: done"))

@@ -349,7 +349,7 @@ def _format_error(err: Mapping[str, Any]) -> str:
         msg = msg[len("Value error, "):]
     if kind == "vec3" and unit:
         msg += f" [{unit.strip()}]"
-    if kind == "mesh_missing":
+    if kind in ("mesh_missing", "name_repeated"):  # the message names the input already
         return f"{path}: {msg}"
     return f"{path}: {msg[:1].lower() + msg[1:]}{got}"
 

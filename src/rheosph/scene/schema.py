@@ -19,10 +19,12 @@ from __future__ import annotations
 
 import math
 import numbers
+import re
 from pathlib import Path
 from typing import Annotated, Any, Literal, Union
 
 from pydantic import (
+    AfterValidator,
     BaseModel,
     BeforeValidator,
     ConfigDict,
@@ -48,6 +50,12 @@ __all__ = [
     "PressureConfig",
     "NeighborConfig",
     "OutputConfig",
+    "PointProbe",
+    "LineProbe",
+    "PlaneProbe",
+    "FrontProbe",
+    "FlowRateProbe",
+    "ProbeConfig",
     "Scene",
     "MESH_SUFFIXES",
     "format_number",
@@ -535,9 +543,11 @@ class ViscosityConfig(_Model):
     """``[viscosity]``: how the viscous term is integrated."""
 
     method: Literal["auto", "implicit", "explicit"] = _field(
-        "auto", "implicit: the paper's Sec. 5 solve (strain-rate form, CG); explicit: a step of "
-        "the viscous force (Morris form for a Newtonian fluid, strain-rate form otherwise); "
-        "auto: implicit when [material] has a rheology model, else explicit", unit="-")
+        "auto", "implicit: the paper's Sec. 5 solve (CG on the pair form of the viscous term); "
+        "explicit: one explicit step of the same viscous force, with the time step cut to its "
+        "stability limit 0.025 rho0 h^2 / mu; auto: implicit when [material] has a rheology model "
+        "or when that limit would cut the step (a viscous Newtonian fluid), else explicit (water)",
+        unit="-")
     tolerance: float = _field(
         1e-6, "Implicit solve: relative residual of the CG solve", unit="1", gt=0, le=0.1)
     max_iterations: int = _field(
@@ -589,6 +599,162 @@ class OutputConfig(_Model):
 
 
 # --------------------------------------------------------------------------------------
+# [[probe]]
+# --------------------------------------------------------------------------------------
+
+#: fields a point, line or plane probe samples (``rheosph.probes.FIELDS``)
+ProbeField = Literal["pressure", "density", "velocity", "speed", "viscosity", "shear_rate"]
+
+#: the axis of a front probe; a leading minus: the front moves towards negative coordinates
+ProbeAxis = Literal["x", "y", "z", "-x", "-y", "-z"]
+
+#: what a probe name may be: a CSV column stem, so no separators, spaces, dots or brackets
+_PROBE_NAME = re.compile(r"[A-Za-z0-9_-]{1,64}")
+
+
+def _check_size2(value: Any) -> Any:
+    """Accept a sequence of exactly 2 finite numbers > 0 (side lengths), else raise.
+
+    Parameters
+    ----------
+    value : Any
+        The raw input (a TOML array arrives as a list).
+
+    Returns
+    -------
+    tuple of float
+        ``(a, b)``.
+
+    Raises
+    ------
+    pydantic_core.PydanticCustomError
+        ``size2`` error otherwise.
+    """
+    err = PydanticCustomError("size2", "must be a list of 2 finite numbers > 0 m")
+    if isinstance(value, (str, bytes, dict)) or not hasattr(value, "__len__"):
+        raise err
+    items = list(value)
+    if len(items) != 2:
+        raise err
+    out = []
+    for item in items:
+        if isinstance(item, bool) or not isinstance(item, numbers.Real):
+            raise err
+        f = float(item)
+        if not (math.isfinite(f) and f > 0.0):
+            raise err
+        out.append(f)
+    return tuple(out)
+
+
+#: side lengths ``(a, b)`` of a rectangle, finite and > 0; TOML: ``[0.4, 0.2]``
+Size2 = Annotated[tuple[float, float], BeforeValidator(_check_size2)]
+
+
+def _check_normal(value: tuple) -> tuple:
+    """Raise if the 3-vector is zero (a plane needs a direction)."""
+    if not any(value):
+        raise PydanticCustomError("zero_normal", "must not be the zero vector")
+    return value
+
+
+#: a plane normal: a 3-vector that is not zero (any length)
+Normal3 = Annotated[Vec3, AfterValidator(_check_normal)]
+
+
+class _ProbeBase(_Model):
+    """Keys that every ``[[probe]]`` entry has: its name and its sampling interval."""
+
+    type: str = _field(..., "Probe type tag", unit="-")
+    name: str = _field(
+        ..., "Probe name, unique among the probes: the column (stem) in probes.csv; 1 to 64 "
+        "letters, digits, _ or -", unit="-")
+    interval: float | None = _field(
+        None, "Simulated time between samples; 0 samples after every step; unset: "
+        "output.interval", unit="s", ge=0)
+
+    @field_validator("name")
+    @classmethod
+    def _check_name(cls, value: str) -> str:
+        if not _PROBE_NAME.fullmatch(value) or value == "t":
+            raise PydanticCustomError(
+                "probe_name", "must be 1 to 64 letters, digits, _ or - (not t)")
+        return value
+
+
+class PointProbe(_ProbeBase):
+    """``[[probe]] type = "point"``: a field at one point (``rheosph.probes.point``)."""
+
+    type: Literal["point"] = _field("point", "Probe type tag", unit="-")
+    field: ProbeField = _field(
+        "pressure", "Sampled field: pressure, density, velocity, speed, viscosity, shear_rate",
+        unit="-")
+    position: Vec3 = _field(..., "Where the field is sampled", unit="m")
+
+
+class LineProbe(_ProbeBase):
+    """``[[probe]] type = "line"``: a field at n equally spaced points from start to end."""
+
+    type: Literal["line"] = _field("line", "Probe type tag", unit="-")
+    field: ProbeField = _field(
+        "pressure", "Sampled field: pressure, density, velocity, speed, viscosity, shear_rate",
+        unit="-")
+    start: Vec3 = _field(..., "First point of the line", unit="m")
+    end: Vec3 = _field(..., "Last point of the line", unit="m")
+    n: int = _field(10, "Number of points, both ends included (1: start only)", unit="1",
+                    ge=1, le=10000)
+
+
+class PlaneProbe(_ProbeBase):
+    """``[[probe]] type = "plane"``: the average of a field over a rectangle of a plane."""
+
+    type: Literal["plane"] = _field("plane", "Probe type tag", unit="-")
+    field: ProbeField = _field(
+        "pressure", "Sampled field: pressure, density, velocity, speed, viscosity, shear_rate",
+        unit="-")
+    origin: Vec3 = _field(..., "Centre of the rectangle", unit="m")
+    normal: Normal3 = _field(..., "Normal of the plane (any length, not zero)", unit="1")
+    size: Size2 = _field(..., "Side lengths of the rectangle along the plane axes u and v",
+                         unit="m")
+    n: int = _field(10, "Sample points per side (n x n cell centres)", unit="1", ge=1, le=1000)
+
+
+class FrontProbe(_ProbeBase):
+    """``[[probe]] type = "front"``: the fluid front along an axis (a coordinate percentile)."""
+
+    type: Literal["front"] = _field("front", "Probe type tag", unit="-")
+    axis: ProbeAxis = _field(
+        ..., "Direction of the front: x, y, z, or -x, -y, -z for a front moving towards "
+        "negative coordinates", unit="-")
+    percentile: float = _field(
+        99.0, "Percentile of the particle coordinates taken as the front (100: the foremost "
+        "particle)", unit="%", ge=0, le=100)
+
+
+class FlowRateProbe(_ProbeBase):
+    """``[[probe]] type = "flow_rate"``: the volumetric flow rate through a plane."""
+
+    type: Literal["flow_rate"] = _field("flow_rate", "Probe type tag", unit="-")
+    origin: Vec3 = _field(..., "A point of the plane; the rectangle's centre with size", unit="m")
+    normal: Normal3 = _field(
+        ..., "Normal of the plane (any length, not zero); flow along it counts positive",
+        unit="1")
+    size: Size2 | None = _field(
+        None, "Side lengths of the rectangle of the plane that is counted; unset: the whole "
+        "plane", unit="m")
+    width: float | None = _field(
+        None, "Support radius of the slab weight across the plane; unset: the kernel support "
+        "radius h", unit="m", gt=0)
+
+
+#: one ``[[probe]]`` entry, chosen by its ``type`` key
+ProbeConfig = Annotated[
+    Union[PointProbe, LineProbe, PlaneProbe, FrontProbe, FlowRateProbe],
+    Field(discriminator="type"),
+]
+
+
+# --------------------------------------------------------------------------------------
 # the scene
 # --------------------------------------------------------------------------------------
 
@@ -630,3 +796,19 @@ class Scene(_Model):
         default_factory=NeighborConfig, description="[neighbors] table", unit="-")
     output: OutputConfig = _field(
         default_factory=OutputConfig, description="[output] table", unit="-")
+    probe: list[ProbeConfig] = _field(
+        default_factory=list, description="[[probe]] entries (may be empty): measurements "
+        "written to probes.csv", unit="-")
+
+    @field_validator("probe")
+    @classmethod
+    def _unique_probe_names(cls, value: list) -> list:
+        first: dict[str, int] = {}
+        for i, probe in enumerate(value):
+            if probe.name in first:
+                raise PydanticCustomError(
+                    "name_repeated",
+                    "probe.{i}.name {name} repeats probe.{j}.name; probe names must be unique",
+                    {"i": i, "j": first[probe.name], "name": f'"{probe.name}"'})
+            first[probe.name] = i
+        return value
