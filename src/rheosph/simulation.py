@@ -4,8 +4,6 @@ owns the state and the clock, and calls the step; it does no physics itself.
 Writers and progress bars reach it only as callbacks handed to ``run``.
 """
 
-import math
-
 import numpy as np
 
 from .boundary import boundary_volumes
@@ -16,7 +14,7 @@ from .neighbors import Grid
 from .pressure import PressureProjection
 from .pressure.eos import EquationOfState
 from .scene import build_particles
-from .sph import morris_lattice_scale
+from .sph import lattice_offsets, morris_lattice_scale
 from .state import BoundaryState, ParticleState
 from .timestep import NeighborSearch, Stepper, cfl_time_step
 from .viscosity import ExplicitViscosity, ImplicitViscosity
@@ -30,11 +28,8 @@ def lattice_mass(rho0: float, spacing: float, h: float, W) -> float:
     h = 2 spacing this is 1.0 % below rho0 spacing^3 (the kernel sum of a lattice is not
     exactly 1/spacing^3), so a block initialised on the lattice starts at rest density.
     """
-    k = int(math.ceil(h / spacing))
-    r = np.arange(-k, k + 1) * spacing
-    gx, gy, gz = np.meshgrid(r, r, r, indexing="ij")
-    dist = np.sqrt(gx**2 + gy**2 + gz**2).ravel()
-    s = sum(W(float(q), float(h)) for q in dist if q < h)
+    dist, _ = lattice_offsets(spacing, h)
+    s = sum(W(float(q), float(h)) for q in dist)
     return float(rho0) / s
 
 
@@ -107,9 +102,9 @@ class Simulation:
         lap_scale = morris_lattice_scale(self.spacing, self.h, kid)
         # "auto": implicit for a rheology model, and for a Newtonian fluid whose explicit viscous
         # step limit would cut the time step (a viscous Newtonian fluid); explicit otherwise (water)
-        mu0 = mat.dynamic_factor() * float(model.viscosity(np.zeros(1))[0])
+        mu_max = float(np.max(self.particles.mu)) if self.particles.n else 0.0
         step_wanted = float(tc.dt) if tc.mode == "fixed" else float(tc.dt_max)
-        cuts_step = viscous_dt_limit(self.h, self.rho0, mu0) < step_wanted
+        cuts_step = viscous_dt_limit(self.h, self.rho0, mu_max) < step_wanted
         implicit = scene.solver == "implicit" and (
             vc.method == "implicit" or (vc.method == "auto" and (mat.rheology is not None or cuts_step)))
         if implicit:
@@ -133,7 +128,6 @@ class Simulation:
 
         self._fixed = tc.mode == "fixed"
         self._dt_max = float(tc.dt_max)
-        mu_max = float(np.max(self.particles.mu)) if self.particles.n else 0.0
         if not self.implicit_viscosity:
             self._dt_max = min(self._dt_max, viscous_dt_limit(self.h, self.rho0, mu_max))
         self._dt = float(tc.dt) if self._fixed else min(float(tc.dt), self._dt_max)

@@ -179,41 +179,37 @@ def _field(
     return Field(default, description=text, json_schema_extra=extra, **constraints)
 
 
-def _check_vec3(value: Any) -> Any:
-    """Accept a sequence of exactly 3 finite real numbers (a 3-vector), else raise.
+def _finite_numbers(value: Any, n: int, err: PydanticCustomError, positive: bool = False) -> tuple:
+    """``value`` as a tuple of exactly ``n`` finite real numbers (> 0 when ``positive``), else raise ``err``.
 
     Parameters
     ----------
     value : Any
         The raw input (a TOML array arrives as a list).
-
-    Returns
-    -------
-    tuple of float
-        ``(x, y, z)``.
-
-    Raises
-    ------
-    pydantic_core.PydanticCustomError
-        ``vec3`` error when the input is not a sequence of 3 finite numbers.
     """
     if isinstance(value, (str, bytes, dict)) or not hasattr(value, "__len__"):
-        raise PydanticCustomError("vec3", "must be a list of 3 finite numbers")
+        raise err
     try:
         items = list(value)
     except TypeError:
-        raise PydanticCustomError("vec3", "must be a list of 3 finite numbers") from None
-    if len(items) != 3:
-        raise PydanticCustomError("vec3", "must be a list of 3 finite numbers")
+        raise err from None
+    if len(items) != n:
+        raise err
     out = []
     for item in items:
         if isinstance(item, bool) or not isinstance(item, numbers.Real):
-            raise PydanticCustomError("vec3", "must be a list of 3 finite numbers")
+            raise err
         f = float(item)
-        if not math.isfinite(f):
-            raise PydanticCustomError("vec3", "must be a list of 3 finite numbers")
+        if not math.isfinite(f) or (positive and not f > 0.0):
+            raise err
         out.append(f)
     return tuple(out)
+
+
+def _check_vec3(value: Any) -> Any:
+    """Accept a sequence of exactly 3 finite real numbers (a 3-vector) ``(x, y, z)``, else raise
+    a ``vec3`` error."""
+    return _finite_numbers(value, 3, PydanticCustomError("vec3", "must be a list of 3 finite numbers"))
 
 
 #: a 3-vector ``(x, y, z)`` of finite floats; TOML: ``[1.0, 2.0, 3.0]``
@@ -613,38 +609,10 @@ _PROBE_NAME = re.compile(r"[A-Za-z0-9_-]{1,64}")
 
 
 def _check_size2(value: Any) -> Any:
-    """Accept a sequence of exactly 2 finite numbers > 0 (side lengths), else raise.
-
-    Parameters
-    ----------
-    value : Any
-        The raw input (a TOML array arrives as a list).
-
-    Returns
-    -------
-    tuple of float
-        ``(a, b)``.
-
-    Raises
-    ------
-    pydantic_core.PydanticCustomError
-        ``size2`` error otherwise.
-    """
-    err = PydanticCustomError("size2", "must be a list of 2 finite numbers > 0 m")
-    if isinstance(value, (str, bytes, dict)) or not hasattr(value, "__len__"):
-        raise err
-    items = list(value)
-    if len(items) != 2:
-        raise err
-    out = []
-    for item in items:
-        if isinstance(item, bool) or not isinstance(item, numbers.Real):
-            raise err
-        f = float(item)
-        if not (math.isfinite(f) and f > 0.0):
-            raise err
-        out.append(f)
-    return tuple(out)
+    """Accept a sequence of exactly 2 finite numbers > 0 (side lengths ``(a, b)``), else raise a
+    ``size2`` error."""
+    return _finite_numbers(value, 2, PydanticCustomError("size2", "must be a list of 2 finite numbers > 0 m"),
+                           positive=True)
 
 
 #: side lengths ``(a, b)`` of a rectangle, finite and > 0; TOML: ``[0.4, 0.2]``

@@ -11,7 +11,7 @@ import numpy as np
 from numba import njit, prange
 
 from .._numba import DEVICE, PARALLEL
-from ..kernels import kernel_coefficients, kernel_pair, kernel_value
+from ..kernels import kernel_coefficients, kernel_derivative, kernel_pair, kernel_value
 
 
 @njit(**DEVICE)
@@ -387,6 +387,17 @@ def viscous_accel(x, rho, sigma, xb, ff_start, ff_idx, ff_f, fb_start, fb_idx, f
 MORRIS_EPS = 0.0025
 
 
+def lattice_offsets(spacing, h):
+    """Distances [m] and squared z offsets [m^2] of the cubic-lattice offsets k spacing within
+    the support, |k spacing| < h, the origin included (its distance 0)."""
+    k = int(math.ceil(h / spacing))
+    r1 = np.arange(-k, k + 1) * spacing
+    gx, gy, gz = np.meshgrid(r1, r1, r1, indexing="ij")
+    r = np.sqrt(gx**2 + gy**2 + gz**2).ravel()
+    inside = r < h
+    return r[inside], (gz**2).ravel()[inside]
+
+
 def morris_lattice_scale(spacing, h, kid):
     """Factor [1] that makes the Morris pair Laplacian exact for a quadratic field in the
     interior of a cubic lattice of ``spacing`` [m] with support ``h`` [m], kernel id ``kid``.
@@ -398,17 +409,10 @@ def morris_lattice_scale(spacing, h, kid):
     ``lattice_mass`` does for the density, the factor is computed once from the lattice:
     1 / L(z^2 / 2) with V = 1 / sum W, the lattice volume of a particle.
     """
-    from ..kernels import kernel_derivative, kernel_value
-
-    k = int(math.ceil(h / spacing))
-    r1 = np.arange(-k, k + 1) * spacing
-    gx, gy, gz = np.meshgrid(r1, r1, r1, indexing="ij")
-    r = np.sqrt(gx**2 + gy**2 + gz**2).ravel()
-    z2 = (gz**2).ravel()
-    inside = (r > 0.0) & (r < h)
-    volume = 1.0 / sum(kernel_value(kid, float(q), float(h)) for q in r[r < h])
+    r, z2 = lattice_offsets(spacing, h)
+    volume = 1.0 / sum(kernel_value(kid, float(q), float(h)) for q in r)
     lap = 0.0
-    for q, zz in zip(r[inside], z2[inside]):
+    for q, zz in zip(r[r > 0.0], z2[r > 0.0]):
         f = kernel_derivative(kid, float(q), float(h)) / q
         lap -= volume * zz * f * q * q / (q * q + MORRIS_EPS * h * h)
     return 1.0 / lap
