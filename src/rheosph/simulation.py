@@ -109,7 +109,8 @@ class Simulation:
             vc.method == "implicit" or (vc.method == "auto" and (mat.rheology is not None or cuts_step)))
         if implicit:
             viscosity = ImplicitViscosity(model, mat.dynamic_factor(), vc.tolerance, vc.max_iterations,
-                                          vc.nonlinear_iterations, vc.wall_friction, scale=lap_scale)
+                                          vc.nonlinear_iterations, vc.wall_friction, scale=lap_scale,
+                                          shear_rate=vc.shear_rate)
         else:
             # the explicit step uses the same pair operator as the implicit solve, so that the
             # two differ only in the time integration (the paper's Table 3 comparison)

@@ -554,6 +554,11 @@ class ViscosityConfig(_Model):
     wall_friction: float = _field(
         1.0, "Wall friction factor: 1 no-slip walls, 0 walls exert no viscous force", unit="1",
         ge=0, le=1)
+    shear_rate: Literal["corrected", "sph"] = _field(
+        "corrected", "Implicit solve: the shear rate that feeds mu(gamma_dot). corrected: the velocity "
+        "gradient renormalised (exact for linear fields at walls and free surfaces, no-slip at the "
+        "wall face), taken from the solved velocity and used for the next step's viscosity; sph: "
+        "the plain SPH gradient of the velocity before the solve (the earlier default)", unit="-")
 
 
 class NeighborConfig(_Model):

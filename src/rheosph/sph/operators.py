@@ -36,6 +36,26 @@ def pair_vector(x, i, y, j, period):
     return dx, dy, dz, math.sqrt(dx * dx + dy * dy + dz * dz)
 
 
+@njit(**DEVICE)
+def wall_normal(xi0, xi1, xi2, xb, fb_start, fb_idx, fb_f, psi_b, i, per):
+    """Unit normal at fluid particle i pointing away from the walls (sum_b psi_b gradW_ib,
+    normalised); (0, 0, 0) without wall neighbours."""
+    nx = 0.0
+    ny = 0.0
+    nz = 0.0
+    for s in range(np.uint64(fb_start[i]), np.uint64(fb_start[i + 1])):
+        b = np.uint64(fb_idx[s])
+        dx, dy, dz = pair_offset(xi0, xi1, xi2, xb, b, per)
+        f = psi_b[b] * fb_f[s]
+        nx += f * dx
+        ny += f * dy
+        nz += f * dz
+    nn = math.sqrt(nx * nx + ny * ny + nz * nz)
+    if nn > 0.0:
+        return -nx / nn, -ny / nn, -nz / nn
+    return 0.0, 0.0, 0.0
+
+
 @njit(**PARALLEL)
 def _pair_factors(xq, start, idx, xs, h, dW, period, out):
     per = (period[0], period[1], period[2])  # a tuple: no reference counting per pair
@@ -466,22 +486,8 @@ def laplacian_viscous_accel(x, v, rho, mu, xb, ff_start, ff_idx, ff_f, fb_start,
             ay += f * (vi1 - v[j, 1])
             az += f * (vi2 - v[j, 2])
         if wall != 0.0 and fb_start[i + 1] > fb_start[i]:
-            # wall normal at i (unit), from the kernel gradient towards the wall particles
-            nx = 0.0
-            ny = 0.0
-            nz = 0.0
-            for s in range(np.uint64(fb_start[i]), np.uint64(fb_start[i + 1])):
-                b = np.uint64(fb_idx[s])
-                dx, dy, dz = pair_offset(xi0, xi1, xi2, xb, b, per)
-                f = psi_b[b] * fb_f[s]
-                nx += f * dx
-                ny += f * dy
-                nz += f * dz
-            nn = math.sqrt(nx * nx + ny * ny + nz * nz)
-            if nn > 0.0:
-                nx /= nn
-                ny /= nn
-                nz /= nn
+            # wall normal at i (unit; its sign does not matter below)
+            nx, ny, nz = wall_normal(xi0, xi1, xi2, xb, fb_start, fb_idx, fb_f, psi_b, i, per)
             # v_i - v_b with the tangential part of v_i mirrored (no-slip at the face) and the
             # normal part not (the pressure handles the normal motion): 2 v_i - (v_i . n) n
             vn = vi0 * nx + vi1 * ny + vi2 * nz

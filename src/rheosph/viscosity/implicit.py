@@ -40,6 +40,7 @@ from numba import njit, prange
 
 from .._numba import PARALLEL
 from ..sph import MORRIS_EPS, laplacian_viscous_accel, pair_offset, strain_rate
+from ..sph.viscous import corrected_shear_rate
 
 
 @njit(**PARALLEL)
@@ -150,8 +151,10 @@ class ImplicitViscosity:
     """
 
     def __init__(self, model, dynamic_factor=1.0, tolerance=1e-6, max_iterations=300, nonlinear_iterations=1,
-                 wall=1.0, scale=1.0):
+                 wall=1.0, scale=1.0, shear_rate="corrected"):
         self.scale = float(scale)  # morris_lattice_scale
+        self.shear_rate = shear_rate
+        self._vb = np.zeros((0, 3))  # the wall particles' velocity [m/s]
         self.model = model
         self.dynamic_factor = float(dynamic_factor)
         self.tolerance = float(tolerance)
@@ -171,6 +174,12 @@ class ImplicitViscosity:
             self._n = n
 
     def _strain(self, d, u, rho):
+        if self.shear_rate == "corrected":
+            if self._vb.shape[0] != d.xb.shape[0]:
+                self._vb = np.zeros((d.xb.shape[0], 3))  # static walls
+            corrected_shear_rate(d.x, u, rho, d.xb, self._vb, *d.fluid_factor_lists, d.m, d.psi_b, d.vol_b, self.wall,
+                                 d.period, True, self._gamma[:, 0])
+            return
         strain_rate(d.x, u, rho, d.xb, *d.fluid_factor_lists, d.m, d.vol_b, self.wall, d.period, self._gamma)
 
     def _viscous_accel(self, d, u, rho, mu):
@@ -199,8 +208,15 @@ class ImplicitViscosity:
         total = 0
         rel = 0.0
         bnorm = math.sqrt(float(np.einsum("ij,ij->", b, b)))
-        for _ in range(self.nonlinear_iterations):
-            self.update_viscosity(d, u, rho, mu, gamma_dot)
+        for k in range(self.nonlinear_iterations):
+            if k == 0 and self.shear_rate == "corrected":
+                # mu from the shear rate of the last step's solved velocity (written below):
+                # v** carries this step's explicit body-force kick, which the wall's
+                # mirrored velocity turns into a spurious wall shear (measured: the wall
+                # layer's shear rate of a power-law channel came out 1.6 times too high)
+                mu[:] = self.dynamic_factor * self.model.viscosity(gamma_dot)
+            else:
+                self.update_viscosity(d, u, rho, mu, gamma_dot)
             if bnorm == 0.0 or not np.any(mu):
                 break
             rr = _cg_residual(b, u, self._viscous_accel(d, u, rho, mu), dt, r)
@@ -220,6 +236,8 @@ class ImplicitViscosity:
                 it += 1
                 rel = math.sqrt(rr) / bnorm
             total += it
-        # mu and gamma_dot stay those of the last Picard update (the viscosity the step
-        # used); a strain-rate pass on the final velocity would cost one more sweep a step
+        if self.shear_rate == "corrected":
+            # the shear rate of the solved velocity: the output's, and the next step's mu
+            self._strain(d, u, rho)
+            gamma_dot[:] = self._gamma[:, 0]
         return total, rel
