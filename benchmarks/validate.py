@@ -1,8 +1,8 @@
 """Channel-flow validation: steady plane Poiseuille flow of a Newtonian, a power-law and a
 Carreau-Yasuda fluid at three resolutions, against the references of tests/test_viscosity.py.
 
-    python benchmarks/validate.py               # 5, 10, 20 layers across the channel
-    python benchmarks/validate.py --layers 10 20 40
+    python benchmarks/validate.py               # 10, 20, 40 layers across the channel
+    python benchmarks/validate.py --layers 5 10 20 --set viscosity.normalisation=lattice
 
 Prints the L2 and the largest error of the layer-averaged velocity relative to the peak
 velocity, and the observed order of convergence of the L2 error between successive resolutions.
@@ -24,14 +24,15 @@ from test_viscosity import CASES, channel, layer_profile, steady_reference  # no
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--layers", type=int, nargs="+", default=[5, 10, 20])
+    ap.add_argument("--layers", type=int, nargs="+", default=[10, 20, 40])
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="scene override")
     args = ap.parse_args(argv)
     print(f"{'fluid':<16} {'layers':>6} {'particles':>9} {'L2/peak':>9} {'max/peak':>9} {'order':>6} {'CG its/step':>11} {'s':>6}")
     for name, (rheology, g, end) in CASES.items():
         prev = None
         for n in args.layers:
             t0 = time.perf_counter()
-            sim = Simulation(channel(n, rheology, g, end))
+            sim = Simulation(channel(n, rheology, g, end, overrides=args.set))
             sim.run()
             z, u = layer_profile(sim)
             ref = steady_reference(rheology, g, z)

@@ -1,7 +1,7 @@
 """The shear rate that feeds mu(gamma_dot): the renormalised velocity gradient
 (``sph.viscous.corrected_shear_rate``) against exact linear fields at a wall and at a free
-surface, where the plain SPH gradient is first-order wrong, and the power-law channel it
-makes converge.
+surface, where the plain SPH gradient is first-order wrong (the channels it makes converge
+are in tests/test_viscosity.py).
 
 The plain gradient sum_j V_j (v_j - v_i) (x) gradW_ij misses the part of the kernel support
 that lies outside the fluid, so at a free surface it sees about half the gradient; at a wall
@@ -17,7 +17,7 @@ import numpy as np
 from rheosph import Simulation, load_scene
 from rheosph.sph import strain_rate
 from rheosph.sph.viscous import corrected_shear_rate
-from test_viscosity import CASES, H, channel, layer_profile, steady_reference
+from test_viscosity import CASES, H, channel
 
 
 def _shear_rates(sim, v):
@@ -26,7 +26,7 @@ def _shear_rates(sim, v):
     rho = sim.particles.rho
     corr = np.zeros(d.n)
     corrected_shear_rate(d.x, v, rho, d.xb, np.zeros((d.xb.shape[0], 3)), *d.fluid_factor_lists, d.m, d.psi_b,
-                         d.vol_b, 1.0, d.period, True, corr)
+                         d.vol_b, 1.0, d.period, True, corr, np.zeros((0, 9)))
     plain = np.zeros((d.n, 1))
     strain_rate(d.x, v, rho, d.xb, *d.fluid_factor_lists, d.m, d.vol_b, 1.0, d.period, plain)
     return corr, plain[:, 0]
@@ -69,15 +69,3 @@ def test_corrected_shear_rate_puts_the_no_slip_point_on_the_wall_face():
     assert np.max(np.abs(corr[lower] - exact)) < 1e-9 * exact
     wall_layer = x[:, 2] < sim.spacing
     assert np.max(np.abs(plain[wall_layer] - exact)) > 0.1 * exact
-
-
-def test_power_law_channel_within_one_percent_at_twenty_layers():
-    """The power-law channel (n = 0.5) at 20 layers, default settings: within 1 % of u_max
-    (measured 0.56 %; with the plain gradient of v** it was 4.5 %, and 8.3 % at 40 layers:
-    the body-force kick in v** read as wall shear)."""
-    rheology, g, end = CASES["power_law"]
-    sim = Simulation(channel(20, rheology, g, end))
-    sim.run()
-    z, u = layer_profile(sim)
-    ref = steady_reference(rheology, g, z)
-    assert np.abs(u - ref).max() / ref.max() < 0.01

@@ -21,9 +21,10 @@ from rheosph.rheology import from_config
 H = 0.1  # channel height [m]
 
 
-def channel(n_layers, rheology, g, end, dt=1e-3, method="auto", nu=None):
+def channel(n_layers, rheology, g, end, dt=1e-3, method="auto", nu=None, overrides=()):
     """A body-force channel; ``nu`` [m^2/s] instead of ``rheology``: a Newtonian fluid given by
-    ``material.viscosity`` at the default (adaptive) time stepping."""
+    ``material.viscosity`` at the default (adaptive) time stepping; ``overrides``: ``--set``
+    style "key=value" strings."""
     s = H / n_layers
     L = 8 * s
     time = {"mode": "fixed", "dt": dt, "end": end} if nu is None else {"end": end}
@@ -36,7 +37,7 @@ def channel(n_layers, rheology, g, end, dt=1e-3, method="auto", nu=None):
         "forces": {"gravity": [0, 0, 0], "body_acceleration": [g, 0, 0]},
         "time": time,
         "viscosity": {"method": method},
-    })
+    }, overrides=list(overrides))
 
 
 def layer_profile(sim):
@@ -81,6 +82,25 @@ def test_steady_channel_flow_matches_reference(name):
     err = np.sqrt(np.mean((u - ref) ** 2)) / ref.max()
     assert err < 0.05
     assert all(st.viscosity_iterations > 0 for st in sim.stats)
+
+
+@pytest.mark.parametrize("name", ["power_law", "carreau_yasuda"])
+def test_shear_thinning_channel_converges_to_one_percent(name):
+    """Power law (n = 0.5) and the Table 3 Carreau-Yasuda fluid at 20 and 40 layers, default
+    settings: the largest error of the layer-mean velocity falls with the spacing and is
+    within 1 % of u_max at 40 layers (measured 0.78 / 0.34 % and 0.52 / 0.43 %). With mu from
+    the plain SPH gradient of v** and the lattice normalisation it was 4.5 / 8.3 % and
+    1.6 / 1.8 % (docs/method.md)."""
+    rheology, g, end = CASES[name]
+    errs = []
+    for n in (20, 40):
+        sim = Simulation(channel(n, rheology, g, end))
+        sim.run()
+        z, u = layer_profile(sim)
+        ref = steady_reference(rheology, g, z)
+        errs.append(float(np.abs(u - ref).max() / ref.max()))
+    assert errs[1] < errs[0]
+    assert errs[1] < 0.01
 
 
 def test_newtonian_channel_converges_with_resolution():
@@ -212,3 +232,46 @@ def test_newtonian_shear_rate_is_computed_for_the_steps_that_are_read():
             np.testing.assert_array_equal(sometimes.seen[k], every.seen[k])
         else:  # not computed: still the value of an earlier step
             assert not np.array_equal(sometimes.seen[k], every.seen[k])
+
+
+def _start_up_reference(rheology, g, times, n_cells=200):
+    """Centreline-resolved 1-D start-up of the body-force channel from rest: method of lines on
+    cell centres (finite-volume fluxes nu(sqrt(2) |u_z|) u_z at the faces, no-slip by ghost
+    cells), integrated with scipy's stiff BDF. Returns (z, u[z, time])."""
+    from scipy.integrate import solve_ivp
+
+    model = from_config(rheology)
+    dz = H / n_cells
+    z = (np.arange(n_cells) + 0.5) * dz
+
+    def rhs(t, u):
+        ue = np.concatenate([[-u[0]], u, [-u[-1]]])
+        du = np.diff(ue) / dz
+        return g + np.diff(model.viscosity(math.sqrt(2.0) * np.abs(du)) * du) / dz
+
+    sol = solve_ivp(rhs, (0.0, times[-1]), np.zeros(n_cells), method="BDF", t_eval=times, rtol=1e-8, atol=1e-10)
+    assert sol.success
+    return z, sol.y
+
+
+def test_carreau_yasuda_channel_start_up_matches_a_transient_reference():
+    """The Table 3 fluid's channel from rest at 20 layers, dt = 1e-4 s (the start-up time
+    H^2 / (pi^2 nu0) is 5e-4 s): the centreline velocity (the two middle layers) is within 2 %
+    of the steady u_max of the 1-D reference at every sampled time (measured: at most 1.1 %)."""
+    rheology, g, _ = CASES["carreau_yasuda"]
+    times = [0.002, 0.005, 0.01, 0.02, 0.035, 0.05]
+    zr, ur = _start_up_reference(rheology, g, times)
+    sim = Simulation(channel(20, rheology, g, times[-1], dt=1e-4))
+    u_max = steady_reference(rheology, g, np.array([H / 2]))[0]
+    errors = []
+
+    def sample(s, st):
+        for k, t in enumerate(times):
+            if abs(s.time - t) < 1e-9:
+                z, u = layer_profile(s)
+                middle = np.abs(z - H / 2) < s.spacing
+                errors.append(abs(u[middle].mean() - np.interp(z[middle], zr, ur[:, k]).mean()) / u_max)
+
+    sim.run(callbacks=[sample])
+    assert len(errors) == len(times)
+    assert max(errors) < 0.02

@@ -84,6 +84,10 @@ class Simulation:
         boxes = [k for k, b in enumerate(scene.boundary) if b.type == "box"]
         vol[np.isin(init.boundary_object, boxes)] = self.mass / self.rho0
         self.boundary = BoundaryState(search.xb, vol, self.rho0 * vol)
+        for k, obj in enumerate(scene.boundary):  # moving walls (sliding in place)
+            mine = init.boundary_object == k
+            if np.any(mine):
+                self.boundary.v[mine] = obj.surface_velocity(search.xb[mine])
         rho_wall = wall_rest_density(search.xb, bb, self.h, kid, grid.period, self.boundary.psi)
 
         self.particles = ParticleState(init.fluid_x, init.fluid_v, self.rho0)
@@ -110,16 +114,19 @@ class Simulation:
         if implicit:
             viscosity = ImplicitViscosity(model, mat.dynamic_factor(), vc.tolerance, vc.max_iterations,
                                           vc.nonlinear_iterations, vc.wall_friction, scale=lap_scale,
-                                          shear_rate=vc.shear_rate)
+                                          shear_rate=vc.shear_rate, normalisation=vc.normalisation,
+                                          rho0=self.rho0, operator=vc.operator, warm_start=vc.warm_start)
         else:
             # the explicit step uses the same pair operator as the implicit solve, so that the
             # two differ only in the time integration (the paper's Table 3 comparison)
             viscosity = ExplicitViscosity(vc.wall_friction, form="laplacian",
                                           model=model if mat.rheology is not None else None,
-                                          dynamic_factor=mat.dynamic_factor(), scale=lap_scale)
+                                          dynamic_factor=mat.dynamic_factor(), scale=lap_scale,
+                                          normalisation=vc.normalisation, rho0=self.rho0,
+                                          operator=vc.operator if mat.rheology is not None else "morris")
         self.implicit_viscosity = implicit
         confine = BoxConfinement(
-            [(b.min, b.max, b.n_layers(pc.smoothing_ratio) * self.spacing, b.open_top)
+            [(b.min, b.max, b.n_layers(pc.smoothing_ratio) * self.spacing, b.face_flags())
              for b in scene.boundary if b.type == "box"],
             margin=0.25 * self.spacing, periodic=periodic)
         accel = np.asarray(scene.forces.gravity, float) + np.asarray(scene.forces.body_acceleration, float)

@@ -30,6 +30,10 @@ FLUID_FIELDS = (
     FieldSpec("mu", 1, "Pa s", "viscosity", "dynamic viscosity used in the last step"),
     FieldSpec("gamma_dot", 1, "1/s", "shear_rate", "shear rate sqrt(gamma:gamma) of the last step that "
               "computed it (every step, except a Newtonian explicit step nobody reads: Simulation.run)"),
+    FieldSpec("grad_v", 9, "1/s", None, "velocity gradient d v_c / d x_d (row c) of the last implicit viscous "
+              "solve's result, renormalised; the next step's (grad v)^T stress"),
+    FieldSpec("a_visc", 3, "m/s^2", None, "viscous acceleration of the last implicit solve; the next solve's "
+              "warm start"),
 )
 
 
@@ -55,6 +59,8 @@ class ParticleState:
         self.p = np.zeros(n)
         self.mu = np.zeros(n)
         self.gamma_dot = np.zeros(n)
+        self.grad_v = np.zeros((n, 9))
+        self.a_visc = np.zeros((n, 3))
 
     @property
     def n(self) -> int:
@@ -96,16 +102,23 @@ class BoundaryState:
         rho0 * V_b [kg], the boundary particle's contribution to fluid density.
     p : (Nb,) float64
         Wall pressure [Pa] of the last projection (0 where no fluid covers the wall).
+    v : (Nb,3) float64
+        Wall velocity [m/s]: the particles keep their positions and carry the velocity of the
+        wall's surface (a wall sliding along itself, a body of revolution turning about its
+        axis); zero for static walls.
     """
 
     x: np.ndarray
     volume: np.ndarray
     psi: np.ndarray
     p: np.ndarray = None
+    v: np.ndarray = None
 
     def __post_init__(self):
         if self.p is None:
             self.p = np.zeros(self.x.shape[0])
+        if self.v is None:
+            self.v = np.zeros((self.x.shape[0], 3))
 
     @property
     def n(self) -> int:

@@ -191,7 +191,7 @@ class Stepper:
                                                      self_pair=False)
         b = self.boundary
         d = Discretisation.build(state.x, b.x[active], NeighborList(start, idx), fb, bf, self.m, b.psi[active],
-                                 b.volume[active], self.h, self.dW, self.period, active, ff_f)
+                                 b.volume[active], self.h, self.dW, self.period, active, ff_f, vb=b.v[active])
         if self.alpha.shape[0] != state.n:
             self.alpha = np.zeros(state.n)
         density_alpha_walls(d.x, d.xb, d.fb_start, d.fb_idx, d.psi_b, d.h, self.W, self.dW, d.period, d.m, gsum,
@@ -243,7 +243,8 @@ class Stepper:
         timings["pressure"] = w3 - w2
 
         # --- viscosity (Sec. 5): v** -> v(t + dt)
-        vis_it, vis_res = self.viscosity.apply(d, state.v, state.rho, state.mu, state.gamma_dot, dt, shear_rate)
+        vis_it, vis_res = self.viscosity.apply(d, state.v, state.rho, state.mu, state.gamma_dot, dt, shear_rate,
+                                               state.grad_v, state.a_visc)
         w4 = time.perf_counter()
         timings["viscosity"] = w4 - w3
 

@@ -16,7 +16,7 @@ from .._numba import PARALLEL
 
 
 @njit(**PARALLEL)
-def _confine(x, v, lo, hi, shell, open_top, periodic, margin, counts):
+def _confine(x, v, lo, hi, shell, faces, periodic, margin, counts):
     n = x.shape[0]
     for i in prange(n):
         hits = 0
@@ -27,21 +27,22 @@ def _confine(x, v, lo, hi, shell, open_top, periodic, margin, counts):
                     continue
                 if x[i, a] < lo[k, a] - shell[k] or x[i, a] > hi[k, a] + shell[k]:
                     inside_shell = False
-            if open_top[k] and x[i, 2] > hi[k, 2]:
-                inside_shell = False
+                # beyond a face that has no wall (an open top): not in this container
+                if (not faces[k, 2 * a] and x[i, a] < lo[k, a]) or (not faces[k, 2 * a + 1] and x[i, a] > hi[k, a]):
+                    inside_shell = False
             if not inside_shell:
                 continue
             for a in range(3):
                 if periodic[a]:
                     continue
                 low = lo[k, a] + margin
-                if x[i, a] < low:
+                if faces[k, 2 * a] and x[i, a] < low:
                     x[i, a] = low
                     if v[i, a] < 0.0:
                         v[i, a] = 0.0
                     hits += 1
                 high = hi[k, a] - margin
-                if (a < 2 or not open_top[k]) and x[i, a] > high:
+                if faces[k, 2 * a + 1] and x[i, a] > high:
                     x[i, a] = high
                     if v[i, a] > 0.0:
                         v[i, a] = 0.0
@@ -54,8 +55,9 @@ class BoxConfinement:
 
     Parameters
     ----------
-    boxes : list of (inner_min, inner_max, shell_thickness, open_top)
-        Inner faces [m], wall thickness [m] (layers * spacing), open top flag.
+    boxes : list of (inner_min, inner_max, shell_thickness, faces)
+        Inner faces [m], wall thickness [m] (layers * spacing), and the six flags
+        (-x, +x, -y, +y, -z, +z) of the faces that have a wall (or a bool: open top).
     periodic : (3,) bool
         Periodic axes: no clamping along them.
     margin : float
@@ -67,7 +69,9 @@ class BoxConfinement:
         self.lo = np.array([b[0] for b in boxes], dtype=np.float64).reshape(-1, 3)
         self.hi = np.array([b[1] for b in boxes], dtype=np.float64).reshape(-1, 3)
         self.shell = np.array([b[2] for b in boxes], dtype=np.float64)
-        self.open_top = np.array([b[3] for b in boxes], dtype=np.bool_)
+        # per box, the six faces (-x, +x, -y, +y, -z, +z) that have a wall; a bool: open top
+        self.faces = np.array([(True,) * 5 + (not b[3],) if isinstance(b[3], (bool, np.bool_)) else tuple(b[3])
+                               for b in boxes], dtype=np.bool_).reshape(-1, 6)
         self.margin = float(margin)
         self.periodic = np.array(periodic, dtype=np.bool_)
         self._counts = np.zeros(0, dtype=np.int64)
@@ -78,5 +82,5 @@ class BoxConfinement:
             return 0
         if self._counts.shape[0] != x.shape[0]:
             self._counts = np.zeros(x.shape[0], dtype=np.int64)
-        _confine(x, v, self.lo, self.hi, self.shell, self.open_top, self.periodic, self.margin, self._counts)
+        _confine(x, v, self.lo, self.hi, self.shell, self.faces, self.periodic, self.margin, self._counts)
         return int(self._counts.sum())

@@ -79,6 +79,7 @@ def box_walls(
     layers: int,
     open_top: bool = True,
     periodic=(False, False, False),
+    faces=None,
 ) -> np.ndarray:
     """Wall particles of a rectangular container, on the fluid lattice.
 
@@ -112,6 +113,10 @@ def box_walls(
     periodic : (3,) bool
         Axes along which the domain is periodic: no walls across them (the walls of the
         other axes span the inner extent only).
+    faces : (6,) bool or None
+        Which walls to build, (-x, +x, -y, +y, -z, +z); a point is kept when every side it
+        lies outside of is built (an edge of two walls needs both). None: all six, the
+        ceiling left out when ``open_top``.
 
     Returns
     -------
@@ -148,8 +153,13 @@ def box_walls(
         ]))
     cx, cy, cz = np.meshgrid(*cats, indexing="ij")
     keep = ~((cx == 0) & (cy == 0) & (cz == 0))
-    if open_top:
-        keep &= cz != 1
+    if faces is None:
+        faces = (True,) * 5 + (not open_top,)
+    for a, c in enumerate((cx, cy, cz)):
+        if not faces[2 * a]:
+            keep &= c != -1
+        if not faces[2 * a + 1]:
+            keep &= c != 1
     gx, gy, gz = np.meshgrid(*coords, indexing="ij")
     return np.stack([gx[keep], gy[keep], gz[keep]], axis=1)
 

@@ -358,7 +358,44 @@ FluidBlock = Annotated[Union[FluidBox, FluidSphere], Field(discriminator="shape"
 # --------------------------------------------------------------------------------------
 
 
-class BoundaryBox(_Model):
+class _WallMotion(_Model):
+    """Motion of a wall object: its particles keep their positions and carry the velocity of
+    the wall's surface, v_b = velocity + angular_velocity axis x (x_b - center). That is
+    exact for a wall sliding along itself (a plane in a periodic domain, a conveyor) and for
+    a body of revolution turning about its own axis (a rheometer's cylinder, a stirrer's
+    shaft); the viscous force and the shear rate see it (no-slip on the moving wall), the
+    pressure does not (a wall moving into the fluid is not modelled)."""
+
+    velocity: Vec3 = _field((0.0, 0.0, 0.0), "Translational velocity of the wall's surface", unit="m/s")
+    angular_velocity: float = _field(0.0, "Rotation rate about `axis` (right-handed)", unit="rad/s")
+    axis: Vec3 = _field((0.0, 0.0, 1.0), "Rotation axis direction (normalised; not zero)", unit="1")
+    center: Vec3 = _field((0.0, 0.0, 0.0), "A point on the rotation axis", unit="m")
+
+    @field_validator("axis")
+    @classmethod
+    def _axis_not_zero(cls, value: tuple) -> tuple:
+        if not math.fsum(float(a) * float(a) for a in value) > 0.0:
+            raise PydanticCustomError("axis_zero", "must not be the zero vector", {})
+        return value
+
+    def surface_velocity(self, xb):
+        """Velocity [m/s] of the wall's surface at the points ``xb`` (Nb, 3) [m]."""
+        import numpy as np
+
+        xb = np.asarray(xb, dtype=np.float64).reshape(-1, 3)
+        a = np.asarray(self.axis, dtype=np.float64)
+        a = a / np.linalg.norm(a)
+        v = np.broadcast_to(np.asarray(self.velocity, dtype=np.float64), xb.shape).copy()
+        if self.angular_velocity != 0.0:
+            v += float(self.angular_velocity) * np.cross(a, xb - np.asarray(self.center, dtype=np.float64))
+        return v
+
+
+#: the faces of a box, by the axis and side of their outward normal
+BoxFace = Literal["-x", "+x", "-y", "+y", "-z", "+z"]
+
+
+class BoundaryBox(_WallMotion):
     """``[[boundary]] type = "box"``: a rectangular container (tank).
 
     ``min`` and ``max`` are the inner faces of the walls; the walls are ``layers``
@@ -369,6 +406,9 @@ class BoundaryBox(_Model):
     min: Vec3 = _field(..., "Inner faces of the walls, lower corner", unit="m")
     max: Vec3 = _field(..., "Inner faces of the walls, upper corner; > min", unit="m")
     open_top: bool = _field(True, "Leave out the ceiling (the z-max wall)", unit="-")
+    faces: list[BoxFace] | None = _field(
+        None, "Walls to build, by outward normal (-x, +x, -y, +y, -z, +z); unset: all six, without "
+        "+z when open_top. A single face makes a plane wall (a floor, a lid, a belt)", unit="-")
     layers: int | None = _field(
         None, "Number of wall particle layers; unset means ceil(smoothing_ratio)",
         unit="1", ge=1, le=6)
@@ -377,6 +417,12 @@ class BoundaryBox(_Model):
     @classmethod
     def _max_above_min(cls, value: tuple, info: ValidationInfo) -> tuple:
         return _check_max_above_min(value, info)
+
+    def face_flags(self) -> tuple:
+        """(-x, +x, -y, +y, -z, +z): whether each wall is built."""
+        if self.faces is not None:
+            return tuple(f in self.faces for f in ("-x", "+x", "-y", "+y", "-z", "+z"))
+        return (True, True, True, True, True, not self.open_top)
 
     def n_layers(self, smoothing_ratio: float) -> int:
         """Number of wall layers to build: ``layers``, or ``ceil(smoothing_ratio)``.
@@ -397,7 +443,7 @@ class BoundaryBox(_Model):
         return max(1, int(math.ceil(smoothing_ratio - 1e-9)))
 
 
-class BoundaryMesh(_Model):
+class BoundaryMesh(_WallMotion):
     """``[[boundary]] type = "mesh"``: a triangle mesh (OBJ/STL/PLY/OFF) sampled on its surface.
 
     ``path`` is resolved against the scene file's folder at load time and stored as an
@@ -545,7 +591,8 @@ class ViscosityConfig(_Model):
         "or when that limit would cut the step (a viscous Newtonian fluid), else explicit (water)",
         unit="-")
     tolerance: float = _field(
-        1e-6, "Implicit solve: relative residual of the CG solve", unit="1", gt=0, le=0.1)
+        1e-4, "Implicit solve: CG stops when the residual is this fraction of the initial one "
+        "|b - A v**| (the size of the step's viscous correction)", unit="1", gt=0, le=0.1)
     max_iterations: int = _field(
         300, "Implicit solve: maximum CG iterations per solve", unit="1", ge=1, le=100000)
     nonlinear_iterations: int = _field(
@@ -554,6 +601,18 @@ class ViscosityConfig(_Model):
     wall_friction: float = _field(
         1.0, "Wall friction factor: 1 no-slip walls, 0 walls exert no viscous force", unit="1",
         ge=0, le=1)
+    operator: Literal["stress", "morris"] = _field(
+        "stress", "Implicit solve: the viscous operator. stress: the generalized-Newtonian stress "
+        "div(mu (grad v + grad v^T)): the Morris pair Laplacian (implicit) plus the (grad v)^T part "
+        "from the last step's corrected velocity gradient (deferred); morris: the pair Laplacian "
+        "alone, div(mu grad v) (the earlier default)", unit="-")
+    warm_start: bool = _field(
+        True, "Implicit solve: start CG from v** + dt times the last step's viscous acceleration",
+        unit="-")
+    normalisation: Literal["local", "lattice"] = _field(
+        "local", "Scale of the pair Laplacian: local, on each particle's present arrangement (its "
+        "neighbourhood's second moment; the lattice value at a free surface); lattice, the "
+        "interior value of the initial cubic lattice everywhere (the earlier default)", unit="-")
     shear_rate: Literal["corrected", "sph"] = _field(
         "corrected", "Implicit solve: the shear rate that feeds mu(gamma_dot). corrected: the velocity "
         "gradient renormalised (exact for linear fields at walls and free surfaces, no-slip at the "

@@ -41,6 +41,8 @@ class Discretisation:
     active : (Nb,) int64
         Index of each of these boundary particles in the full ``BoundaryState``
         (None: all of them, in order).
+    vb : (Nb, 3) float64
+        Velocity of these boundary particles [m/s] (walls sliding in place; None: static).
     """
 
     x: np.ndarray
@@ -62,6 +64,11 @@ class Discretisation:
     fb_f: np.ndarray = None
     bf_f: np.ndarray = None
     active: np.ndarray = None
+    vb: np.ndarray = None
+
+    def __post_init__(self):
+        if self.vb is None:  # a frozen dataclass: set through object
+            object.__setattr__(self, "vb", np.zeros((self.xb.shape[0], 3)))
 
     @property
     def n(self) -> int:
@@ -72,7 +79,7 @@ class Discretisation:
         return self.active if self.active is not None else np.arange(self.xb.shape[0])
 
     @classmethod
-    def build(cls, x, xb, ff, fb, bf, m, psi_b, vol_b, h, kernel, period, active=None, ff_f=None):
+    def build(cls, x, xb, ff, fb, bf, m, psi_b, vol_b, h, kernel, period, active=None, ff_f=None, vb=None):
         """Bundle the lists (``NeighborList`` ff, fb, bf) and compute the pair factors
         (those of ff only when ``ff_f`` is not given)."""
         if ff_f is None:
@@ -80,7 +87,7 @@ class Discretisation:
         fb_f = grad_factors(x, fb.start, fb.idx, xb, h, kernel, period)
         bf_f = grad_factors(xb, bf.start, bf.idx, x, h, kernel, period)
         return cls(x, xb, ff.start, ff.idx, fb.start, fb.idx, m, psi_b, vol_b, h, kernel, kernel, period,
-                   bf.start, bf.idx, ff_f, fb_f, bf_f, active)
+                   bf.start, bf.idx, ff_f, fb_f, bf_f, active, vb)
 
     @property
     def pressure_lists(self):

@@ -438,8 +438,21 @@ def morris_lattice_scale(spacing, h, kid):
     return 1.0 / lap
 
 
+@njit(**DEVICE)
+def morris_pair_weight(s_i, s_j, m, mu_i, mu_j, rho_i, rho_j, f, r2, eps2):
+    """Weight w_ij < 0 of the Morris pair Laplacian: a_i += w_ij (v_i - v_j) (f = dW/r)."""
+    return 0.5 * (s_i + s_j) * m * (mu_i + mu_j) / (rho_i * rho_j) * f * r2 / (r2 + eps2)
+
+
+@njit(**DEVICE)
+def morris_wall_weight(s_i, wall, psi_b, mu_i, rho_i, f, r2, eps2):
+    """Weight w_ib < 0 of a wall particle in the Morris Laplacian: a_i += w_ib (2 r - (r . n) n),
+    r = v_i - v_b (the tangential part mirrored)."""
+    return s_i * wall * 2.0 * psi_b * mu_i / (rho_i * rho_i) * f * r2 / (r2 + eps2)
+
+
 @njit(**PARALLEL)
-def laplacian_viscous_accel(x, v, rho, mu, xb, ff_start, ff_idx, ff_f, fb_start, fb_idx, fb_f, m, psi_b, wall,
+def laplacian_viscous_accel(x, v, rho, mu, xb, vb, ff_start, ff_idx, ff_f, fb_start, fb_idx, fb_f, m, psi_b, wall,
                             h, period, out, scale):
     """Viscous acceleration of Morris, Fox & Zhu 1997 [m/s^2] for dynamic viscosity mu [Pa s]:
 
@@ -449,6 +462,8 @@ def laplacian_viscous_accel(x, v, rho, mu, xb, ff_start, ff_idx, ff_f, fb_start,
               \\frac{x_{ij} \\cdot \\nabla W_{ij}}{r_{ij}^2 + \\epsilon h^2} v_{ij}
               + w \\sum_b \\frac{2 \\psi_b \\mu_i}{\\rho_i^2}
               \\frac{x_{ib} \\cdot \\nabla W_{ib}}{r_{ib}^2 + \\epsilon h^2} (v_i - v_b)
+
+    with the wall particles' velocity ``vb`` (Nb, 3) [m/s] (zeros for static walls)
 
     The pair form of mu Laplacian(v): it acts on every pair's velocity difference, so it
     damps particle-scale noise that the strain-rate form (two first derivatives) cannot
@@ -460,7 +475,9 @@ def laplacian_viscous_accel(x, v, rho, mu, xb, ff_start, ff_idx, ff_f, fb_start,
     and a Poiseuille channel of 10 layers ran 22 % too fast; mirroring all of v_i fixed that
     but raised the floor pressure of a tank at rest by 7 % (both measured). Pairwise antisymmetric: fluid-fluid terms
     conserve linear momentum. ``ff_f``, ``fb_f``: pair factors dW/r (``grad_factors``), so that
-    x_ij . gradW_ij = factor r_ij^2. ``scale``: ``morris_lattice_scale`` (1: the bare pair sum).
+    x_ij . gradW_ij = factor r_ij^2. ``scale`` (N,): per-particle normalisation, the pair
+    taking (s_i + s_j) / 2 (``sph.viscous.laplacian_local_scale``, or ``morris_lattice_scale``
+    everywhere; ones: the bare pair sum).
     """
     per = (period[0], period[1], period[2])  # a tuple: no reference counting per pair
     n = x.shape[0]
@@ -474,6 +491,7 @@ def laplacian_viscous_accel(x, v, rho, mu, xb, ff_start, ff_idx, ff_f, fb_start,
         vi2 = v[i, 2]
         mu_i = mu[i]
         rho_i = rho[i]
+        s_i = scale[i]
         ax = 0.0
         ay = 0.0
         az = 0.0
@@ -481,27 +499,28 @@ def laplacian_viscous_accel(x, v, rho, mu, xb, ff_start, ff_idx, ff_f, fb_start,
             j = np.uint64(ff_idx[s])
             dx, dy, dz = pair_offset(xi0, xi1, xi2, x, j, per)
             r2 = dx * dx + dy * dy + dz * dz
-            f = m * (mu_i + mu[j]) / (rho_i * rho[j]) * ff_f[s] * r2 / (r2 + eps2)
+            f = morris_pair_weight(s_i, scale[j], m, mu_i, mu[j], rho_i, rho[j], ff_f[s], r2, eps2)
             ax += f * (vi0 - v[j, 0])
             ay += f * (vi1 - v[j, 1])
             az += f * (vi2 - v[j, 2])
         if wall != 0.0 and fb_start[i + 1] > fb_start[i]:
             # wall normal at i (unit; its sign does not matter below)
             nx, ny, nz = wall_normal(xi0, xi1, xi2, xb, fb_start, fb_idx, fb_f, psi_b, i, per)
-            # v_i - v_b with the tangential part of v_i mirrored (no-slip at the face) and the
-            # normal part not (the pressure handles the normal motion): 2 v_i - (v_i . n) n
-            vn = vi0 * nx + vi1 * ny + vi2 * nz
-            tx = 2.0 * vi0 - vn * nx
-            ty = 2.0 * vi1 - vn * ny
-            tz = 2.0 * vi2 - vn * nz
+            # v_i - v_b with the tangential part of the velocity relative to the wall mirrored
+            # (no-slip at the face) and the normal part not (the pressure handles the normal
+            # motion): with r = v_i - vb, 2 r - (r . n) n
             for s in range(np.uint64(fb_start[i]), np.uint64(fb_start[i + 1])):
                 b = np.uint64(fb_idx[s])
                 dx, dy, dz = pair_offset(xi0, xi1, xi2, xb, b, per)
                 r2 = dx * dx + dy * dy + dz * dz
-                f = wall * 2.0 * psi_b[b] * mu_i / (rho_i * rho_i) * fb_f[s] * r2 / (r2 + eps2)
-                ax += f * tx
-                ay += f * ty
-                az += f * tz
-        out[i, 0] = scale * ax
-        out[i, 1] = scale * ay
-        out[i, 2] = scale * az
+                f = morris_wall_weight(s_i, wall, psi_b[b], mu_i, rho_i, fb_f[s], r2, eps2)
+                w0 = vi0 - vb[b, 0]
+                w1 = vi1 - vb[b, 1]
+                w2 = vi2 - vb[b, 2]
+                wn = w0 * nx + w1 * ny + w2 * nz
+                ax += f * (2.0 * w0 - wn * nx)
+                ay += f * (2.0 * w1 - wn * ny)
+                az += f * (2.0 * w2 - wn * nz)
+        out[i, 0] = ax
+        out[i, 1] = ay
+        out[i, 2] = az

@@ -1,5 +1,7 @@
-"""Viscosity solvers. ``implicit``: the paper's Sec. 5 solve (CG on the strain-rate form). ``explicit``: sigma = mu(gamma_dot) gamma applied with the
-current velocities (Eq. 10, the Andrade et al. 2014 baseline and the Newtonian path)."""
+"""Viscosity solvers. ``implicit``: the paper's Sec. 5 solve, conjugate gradients on the Morris
+pair Laplacian with the (grad v)^T part of the generalized-Newtonian stress deferred to the
+right-hand side (``viscosity.operator = "stress"``). ``explicit``: the same operator applied
+once with the current velocities (the Andrade et al. 2014 baseline and the water path)."""
 
 from .explicit import ExplicitViscosity
 from .implicit import ImplicitViscosity

@@ -11,6 +11,7 @@ from numba import njit, prange
 from .._numba import PARALLEL
 from ..rheology.shear import frob6
 from ..sph import laplacian_viscous_accel, strain_rate, viscous_accel
+from ..sph.viscous import corrected_shear_rate, laplacian_local_scale, transpose_stress_accel
 
 
 @njit(**PARALLEL)
@@ -40,7 +41,8 @@ class ExplicitViscosity:
     wall : float
         Wall friction factor: 1 = no-slip walls, 0 = walls exert no viscous force.
     form : "laplacian" or "strain"
-        Morris pair form (Newtonian fluids) or the strain-rate form of Eq. 10.
+        Morris pair form (what the simulation uses) or the strain-rate adjoint form of Eq. 10
+        (kept for tests of the adjoint identity).
     model : rheosph.rheology model or None
         None: the particles' ``mu`` field is used as it is (constant viscosity). Otherwise
         mu = dynamic_factor * model(gamma_dot) with the shear rate of the current velocity
@@ -49,12 +51,25 @@ class ExplicitViscosity:
         rho0 when the model gives kinematic viscosity [m^2/s], 1 when dynamic [Pa s].
     scale : float
         Lattice normalisation of the pair Laplacian (``sph.morris_lattice_scale``).
+    normalisation : "local" or "lattice"
+        local: the pair Laplacian normalised on each particle's present arrangement
+        (``sph.viscous.laplacian_local_scale``, ``scale`` at free surfaces); lattice: ``scale``
+        everywhere.
+    rho0 : float
+        Rest density [kg/m^3] (the local normalisation's free-surface test).
+    operator : "stress" or "morris"
+        With the Laplacian form: add the (grad v)^T part of the generalized-Newtonian stress
+        (``sph.viscous.transpose_stress_accel``) or not.
     """
 
-    def __init__(self, wall=1.0, form="strain", model=None, dynamic_factor=1.0, scale=1.0):
+    def __init__(self, wall=1.0, form="strain", model=None, dynamic_factor=1.0, scale=1.0, normalisation="local",
+                 rho0=1000.0, operator="morris"):
         self.wall = float(wall)
         self.scale = float(scale)
+        self.normalisation = normalisation
+        self.rho0 = float(rho0)
         self.form = form
+        self.operator = operator
         self.model = model
         self.dynamic_factor = float(dynamic_factor)
         self._n = -1
@@ -67,19 +82,32 @@ class ExplicitViscosity:
             self._gamma = np.zeros((n, 6 if full else 1))
             self._sigma = np.zeros((n if self.form == "strain" else 0, 6))
             self._acc = np.zeros((n, 3))
+            self._scale = np.full(n, self.scale)
+            stress = self.form == "laplacian" and self.operator == "stress"
+            self._grad = np.zeros((n if stress else 0, 9))
+            self._acc_t = np.zeros((n if stress else 0, 3))
             self._n = n
 
-    def apply(self, d, v, rho, mu, gamma_dot, dt, shear_rate=True):
+    def apply(self, d, v, rho, mu, gamma_dot, dt, shear_rate=True, grad_v=None, a_visc=None):
         """Update ``v`` in place; write the shear rate ``gamma_dot`` [1/s] in place.
 
         ``shear_rate=False``: where the step itself does not need the shear rate (a
         constant viscosity with the Laplacian form) ``gamma_dot`` is left as it is, which
         saves a sweep over the pairs; the caller asks for it on the steps whose fields are
-        read. Returns ``(iterations, residual)`` = (0, 0.0): nothing is solved.
+        read. ``operator = "stress"`` (Laplacian form): the corrected velocity gradient gives the
+        shear rate, mu and the (grad v)^T part of the stress, as in the implicit solve.
+        ``grad_v``, ``a_visc``: unused (the implicit solve's carried state). Returns
+        ``(iterations, residual)`` = (0, 0.0): nothing is solved.
         """
         self._scratch(d.n)
         tensor = self._gamma.shape[1] > 1  # the step itself uses the strain rate (always with a model)
-        if tensor or shear_rate:
+        stress = self._grad.shape[0] > 0
+        if stress:
+            corrected_shear_rate(d.x, v, rho, d.xb, d.vb, *d.fluid_factor_lists, d.m, d.psi_b,
+                                 d.vol_b, self.wall, d.period, True, gamma_dot, self._grad)
+            if self.model is not None:
+                mu[:] = self.dynamic_factor * self.model.viscosity(gamma_dot)
+        elif tensor or shear_rate:
             strain_rate(d.x, v, rho, d.xb, *d.fluid_factor_lists, d.m, d.vol_b, self.wall, d.period, self._gamma)
             if not tensor:
                 gamma_dot[:] = self._gamma[:, 0]
@@ -91,8 +119,15 @@ class ExplicitViscosity:
                 stress_from_strain(self._gamma, mu, self._sigma, gamma_dot)
         if np.any(mu):
             if self.form == "laplacian":
-                laplacian_viscous_accel(d.x, v, rho, mu, d.xb, *d.fluid_factor_lists, d.m, d.psi_b, self.wall, d.h,
-                                        d.period, self._acc, self.scale)
+                if self.normalisation == "local":
+                    laplacian_local_scale(d.x, rho, d.xb, *d.fluid_factor_lists, d.m, d.vol_b, d.h, d.period,
+                                          self.rho0, self.scale, self._scale)
+                laplacian_viscous_accel(d.x, v, rho, mu, d.xb, d.vb, *d.fluid_factor_lists, d.m, d.psi_b, self.wall,
+                                        d.h, d.period, self._acc, self._scale)
+                if stress:
+                    transpose_stress_accel(d.x, rho, mu, self._grad, d.xb, *d.fluid_factor_lists, d.m, d.vol_b,
+                                           self.wall, d.period, self._acc_t)
+                    self._acc += self._acc_t
             else:
                 viscous_accel(d.x, rho, self._sigma, d.xb, *d.fluid_factor_lists, d.m, d.vol_b, self.wall,
                               d.period, self._acc)

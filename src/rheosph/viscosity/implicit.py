@@ -1,36 +1,41 @@
-"""Implicit viscosity solver (paper Sec. 5, Algorithm 2): v(t+dt) = v** + dt/rho div(sigma(v(t+dt))).
+"""Implicit viscosity solver (paper Sec. 5, Algorithm 2): v(t+dt) = v** + dt/rho div(sigma(v(t+dt))),
+sigma = mu(gamma_dot) (grad v + grad v^T).
 
-The viscosity of each particle comes from its shear rate, the Frobenius norm of the SPH
-strain-rate tensor (Eq. 9 and 22, ``sph.strain_rate``), through the rheology model
-(Eq. 3 for Carreau-Yasuda). The viscous acceleration is the pair form
+The viscosity of each particle comes from its shear rate through the rheology model
+(Eq. 3 for Carreau-Yasuda); by default the shear rate is that of the previous step's solved
+velocity with the renormalised gradient (``sph.viscous.corrected_shear_rate``). The viscous
+acceleration is split as div(sigma) = div(mu grad v) + div(mu grad v^T):
 
-    a_i = sum_j m (mu_i + mu_j) / (rho_i rho_j) (x_ij . gradW_ij) / (r_ij^2 + eps h^2), eps = MORRIS_EPS v_ij
+* div(mu grad v): the Morris et al. 1997 pair form
+  a_i = sum_j (s_i + s_j)/2 m (mu_i + mu_j) / (rho_i rho_j) (x_ij . gradW_ij) / (r_ij^2 + eps h^2) v_ij
+  plus a no-slip wall term (``sph.laplacian_viscous_accel``; s_i its normalisation on the
+  present arrangement, ``sph.viscous.laplacian_local_scale``), implicit;
+* div(mu grad v^T) (``viscosity.operator = "stress"``, the default): from the previous
+  step's corrected velocity gradient, on the right-hand side (deferred;
+  ``sph.viscous.transpose_stress_accel``).
 
-(Morris et al. 1997, with a no-slip wall term). For the new velocity u the system
+For the new velocity u the system
 
-    A u = u - dt a_mu(u) = v**
+    A u = u - dt L_mu u = v** + dt a_T + dt c     (c: moving walls' share)
 
-is symmetric positive definite (the pair weights are symmetric in i and j, and m a is a
-weighted graph Laplacian), so it is solved by matrix-free conjugate gradients with the
-exact Jacobi preconditioner, in Numba kernels. The viscosity is frozen at the strain rate
-of the current iterate (Picard); ``nonlinear_iterations`` > 1 re-evaluates mu(gamma_dot)
-with the new velocity and solves again.
+is symmetric positive definite (the pair weights are symmetric in i and j, and m L_mu is a
+weighted graph Laplacian), so it is solved by matrix-free conjugate gradients with its exact
+Jacobi diagonal, in Numba kernels. CG starts from v** + dt (the last step's implicit viscous
+acceleration) and stops when the residual is ``tolerance`` times the residual of u = b, the
+size of the step's viscous correction. mu is frozen per Picard update;
+``nonlinear_iterations`` > 1 re-evaluates mu(gamma_dot) (and grad v) with the new velocity
+and solves again.
 
 Paper deviations. (1) Divergence: the strain-rate form of Eq. 10 written as the adjoint of
 the gradient (``sph.viscous_accel``; A = M + dt G^T mu G, also symmetric) was tried first:
 two first-derivative operators cannot see a velocity that alternates between particle
 layers, and in a Poiseuille channel the solve returned a zig-zag profile four times too
 fast with the wall layer slipping (measured). The pair form sees every pair's velocity
-difference. For flows where mu is constant along the flow direction (channel flows) the
-two agree; in general the pair form drops the term div(mu grad v^T), which vanishes for
-constant mu in incompressible flow. (2) Linearisation (Eq. 24-26): the paper differentiates
-mu(gamma) gamma as if mu were a pure power law, n K (mu0 - mu_inf) gamma^(n-1); rheosph
-keeps the exact model and freezes mu per Picard update, which keeps A symmetric positive
-definite.
-
-The initial guess is v** (the velocity after the pressure projection): the particle
-order changes with the Z-order sort, and v** is within one step's viscous change of the
-solution.
+difference; the (grad v)^T part it leaves out has no second derivative of v for an
+incompressible flow (grad mu . grad v^T), so deferring it keeps the matrix SPD without a
+viscous step limit. (2) Linearisation (Eq. 24-26): the paper differentiates mu(gamma) gamma
+as if mu were a pure power law, n K (mu0 - mu_inf) gamma^(n-1); rheosph keeps the exact
+model and freezes mu per Picard update, which keeps A symmetric positive definite.
 """
 
 import math
@@ -39,37 +44,9 @@ import numpy as np
 from numba import njit, prange
 
 from .._numba import PARALLEL
-from ..sph import MORRIS_EPS, laplacian_viscous_accel, pair_offset, strain_rate
-from ..sph.viscous import corrected_shear_rate
-
-
-@njit(**PARALLEL)
-def _jacobi_diagonal(x, rho, mu, xb, ff_start, ff_idx, ff_f, fb_start, fb_idx, fb_f, m, vol_b, wall, h, period, dt,
-                     out, scale):
-    """Preconditioner: 1 + dt times the diagonal of the pair (Morris) Laplacian with the same
-    mu, which has the scale of the diagonal of dt G^T mu G / m."""
-    per = (period[0], period[1], period[2])  # a tuple: no reference counting per pair
-    eps2 = MORRIS_EPS * h * h
-    for i in prange(x.shape[0]):
-        acc = 0.0
-        xi0 = x[i, 0]
-        xi1 = x[i, 1]
-        xi2 = x[i, 2]
-        mu_i = mu[i]
-        rho_i = rho[i]
-        for s in range(np.uint64(ff_start[i]), np.uint64(ff_start[i + 1])):
-            j = np.uint64(ff_idx[s])
-            if j == np.uint64(i):
-                continue
-            dx, dy, dz = pair_offset(xi0, xi1, xi2, x, j, per)
-            r2 = dx * dx + dy * dy + dz * dz
-            acc -= m * (mu_i + mu[j]) / (rho_i * rho[j]) * ff_f[s] * r2 / (r2 + eps2)
-        for s in range(np.uint64(fb_start[i]), np.uint64(fb_start[i + 1])):
-            b = np.uint64(fb_idx[s])
-            dx, dy, dz = pair_offset(xi0, xi1, xi2, xb, b, per)
-            r2 = dx * dx + dy * dy + dz * dz
-            acc -= wall * 4.0 * vol_b[b] * mu_i / rho_i * fb_f[s] * r2 / (r2 + eps2)
-        out[i] = 1.0 + dt * scale * acc
+from ..sph import laplacian_viscous_accel, strain_rate
+from ..sph.viscous import (corrected_shear_rate, laplacian_jacobi_diagonal, laplacian_local_scale,
+                            transpose_stress_accel)
 
 
 @njit(**PARALLEL)
@@ -89,8 +66,8 @@ def _cg_precondition(r, diag, p):
     """p = r / diag. Returns r . p."""
     rz = 0.0
     for i in prange(r.shape[0]):
-        inv = 1.0 / diag[i]
         for c in range(3):
+            inv = 1.0 / diag[i, c]
             p[i, c] = r[i, c] * inv
             rz += r[i, c] * r[i, c] * inv
     return rz
@@ -112,8 +89,8 @@ def _cg_advance(u, r, p, acc, dt, diag, step):
     rz = 0.0
     rr = 0.0
     for i in prange(u.shape[0]):
-        inv = 1.0 / diag[i]
         for c in range(3):
+            inv = 1.0 / diag[i, c]
             u[i, c] += step * p[i, c]
             ri = r[i, c] - step * (p[i, c] - dt * acc[i, c])
             r[i, c] = ri
@@ -126,9 +103,8 @@ def _cg_advance(u, r, p, acc, dt, diag, step):
 def _cg_direction(p, r, diag, beta):
     """p = r / diag + beta p."""
     for i in prange(p.shape[0]):
-        inv = 1.0 / diag[i]
         for c in range(3):
-            p[i, c] = r[i, c] * inv + beta * p[i, c]
+            p[i, c] = r[i, c] / diag[i, c] + beta * p[i, c]
 
 
 class ImplicitViscosity:
@@ -151,10 +127,16 @@ class ImplicitViscosity:
     """
 
     def __init__(self, model, dynamic_factor=1.0, tolerance=1e-6, max_iterations=300, nonlinear_iterations=1,
-                 wall=1.0, scale=1.0, shear_rate="corrected"):
-        self.scale = float(scale)  # morris_lattice_scale
+                 wall=1.0, scale=1.0, shear_rate="corrected", normalisation="local", rho0=1000.0, operator="stress",
+                 warm_start=True):
+        self.scale = float(scale)  # morris_lattice_scale: everywhere ("lattice"), or where the local one is not defined
+        self.normalisation = normalisation
+        self.rho0 = float(rho0)
+        self.operator = operator
+        self.warm_start = bool(warm_start)
         self.shear_rate = shear_rate
-        self._vb = np.zeros((0, 3))  # the wall particles' velocity [m/s]
+        self._vb = np.zeros((0, 3))  # zero wall velocity: the linear part of the operator
+        self._zero = np.zeros((0, 3))
         self.model = model
         self.dynamic_factor = float(dynamic_factor)
         self.tolerance = float(tolerance)
@@ -167,25 +149,31 @@ class ImplicitViscosity:
         if n != self._n:
             self._gamma = np.zeros((n, 1))  # the shear rate is wanted, not the tensor
             self._acc = np.zeros((n, 3))
-            self._diag = np.zeros(n)
+            self._acc_t = np.zeros((n, 3))
+            self._diag = np.zeros((n, 3))
+            self._scale = np.full(n, self.scale)
             self._b = np.zeros((n, 3))
+            self._v0 = np.zeros((n, 3))
             self._r = np.zeros((n, 3))
             self._p = np.zeros((n, 3))
             self._n = n
 
-    def _strain(self, d, u, rho):
-        if self.shear_rate == "corrected":
-            if self._vb.shape[0] != d.xb.shape[0]:
-                self._vb = np.zeros((d.xb.shape[0], 3))  # static walls
-            corrected_shear_rate(d.x, u, rho, d.xb, self._vb, *d.fluid_factor_lists, d.m, d.psi_b, d.vol_b, self.wall,
-                                 d.period, True, self._gamma[:, 0])
+    def _strain(self, d, u, rho, grad=None):
+        """The shear rate of ``u`` into ``self._gamma``; with ``grad`` (N, 9) also the corrected
+        velocity gradient (the corrected shear rate is then used whatever ``shear_rate`` says)."""
+        if self.shear_rate == "corrected" or grad is not None:
+            corrected_shear_rate(d.x, u, rho, d.xb, d.vb, *d.fluid_factor_lists, d.m, d.psi_b, d.vol_b, self.wall,
+                                 d.period, True, self._gamma[:, 0], np.zeros((0, 9)) if grad is None else grad)
             return
         strain_rate(d.x, u, rho, d.xb, *d.fluid_factor_lists, d.m, d.vol_b, self.wall, d.period, self._gamma)
 
-    def _viscous_accel(self, d, u, rho, mu):
-        """a_mu(u) into ``self._acc``: the pair form of the viscous acceleration; A u = u - dt a_mu(u)."""
-        laplacian_viscous_accel(d.x, u, rho, mu, d.xb, *d.fluid_factor_lists, d.m, d.psi_b, self.wall, d.h,
-                                d.period, self._acc, self.scale)
+    def _viscous_accel(self, d, u, rho, mu, vb=None):
+        """a_mu(u) into ``self._acc``: the pair form of the viscous acceleration, linear in u (static
+        walls); A u = u - dt a_mu(u). ``vb``: the walls' velocity instead (the affine part)."""
+        if self._vb.shape[0] != d.xb.shape[0]:
+            self._vb = np.zeros((d.xb.shape[0], 3))
+        laplacian_viscous_accel(d.x, u, rho, mu, d.xb, self._vb if vb is None else vb, *d.fluid_factor_lists, d.m,
+                                d.psi_b, self.wall, d.h, d.period, self._acc, self._scale)
         return self._acc
 
     def update_viscosity(self, d, u, rho, mu, gamma_dot):
@@ -195,21 +183,32 @@ class ImplicitViscosity:
         gamma_dot[:] = self._gamma[:, 0]
         mu[:] = self.dynamic_factor * self.model.viscosity(gamma_dot)
 
-    def apply(self, d, v, rho, mu, gamma_dot, dt, shear_rate=True):
-        """Replace ``v`` (v**, N x 3) [m/s] by v(t + dt) in place; write ``mu`` [Pa s] and
-        ``gamma_dot`` [1/s] of the last Picard update (from v** with one update; the solve
-        needs it, so ``shear_rate`` is ignored). Returns (CG iterations summed over the Picard updates, final
-        relative residual)."""
+    def apply(self, d, v, rho, mu, gamma_dot, dt, shear_rate=True, grad_v=None, a_visc=None):
+        """Replace ``v`` (v**, N x 3) [m/s] by v(t + dt) in place; write ``mu`` [Pa s] (the one the
+        step used) and ``gamma_dot`` [1/s] (of the solved velocity with the corrected shear
+        rate, else of the last Picard update). ``grad_v`` (N, 9) [1/s]: in, the last step's
+        corrected velocity gradient, which gives the deferred (grad v)^T stress of
+        ``operator = "stress"``; out, that of the solved velocity. ``a_visc`` (N, 3) [m/s^2]: in,
+        the last step's viscous acceleration (the warm start u0 = v** + dt a_visc); out, this
+        step's. Returns (CG iterations summed over the Picard updates, final residual relative
+        to the initial one, |b - A v**|: the size of the viscous correction)."""
         n = d.n
         self._scratch(n)
         b, r, p = self._b, self._r, self._p
+        self._v0[:] = v  # v**
         b[:] = v
         u = v
         total = 0
         rel = 0.0
-        bnorm = math.sqrt(float(np.einsum("ij,ij->", b, b)))
+        stress = self.operator == "stress" and grad_v is not None
+        moving = self.wall != 0.0 and bool(np.any(d.vb))
+        if moving and self._zero.shape[0] != n:
+            self._zero = np.zeros((n, 3))
+        if self.normalisation == "local":
+            laplacian_local_scale(d.x, rho, d.xb, *d.fluid_factor_lists, d.m, d.vol_b, d.h, d.period, self.rho0,
+                                  self.scale, self._scale)
         for k in range(self.nonlinear_iterations):
-            if k == 0 and self.shear_rate == "corrected":
+            if k == 0 and (self.shear_rate == "corrected" or stress):
                 # mu from the shear rate of the last step's solved velocity (written below):
                 # v** carries this step's explicit body-force kick, which the wall's
                 # mirrored velocity turns into a spurious wall shear (measured: the wall
@@ -217,14 +216,40 @@ class ImplicitViscosity:
                 mu[:] = self.dynamic_factor * self.model.viscosity(gamma_dot)
             else:
                 self.update_viscosity(d, u, rho, mu, gamma_dot)
-            if bnorm == 0.0 or not np.any(mu):
+                if stress:
+                    self._strain(d, u, rho, grad_v)
+            if not np.any(mu):
                 break
-            rr = _cg_residual(b, u, self._viscous_accel(d, u, rho, mu), dt, r)
+            b[:] = self._v0
+            if stress:
+                # the (grad v)^T part, deferred: from the last gradient, on the right-hand side
+                transpose_stress_accel(d.x, rho, mu, grad_v, d.xb, *d.fluid_factor_lists, d.m, d.vol_b, self.wall,
+                                       d.period, self._acc_t)
+                b += dt * self._acc_t
+            if moving:
+                # moving walls: a_mu(u) = L u + c with c = a_mu(0) at the walls' velocity
+                b += dt * self._viscous_accel(d, self._zero, rho, mu, d.vb)
+            # the scale of the stopping rule: the residual of u = b, |dt a_mu(b)| (+ the deferred part)
+            rr0 = _cg_residual(b, b, self._viscous_accel(d, b, rho, mu), dt, r)
+            if rr0 == 0.0:
+                if k == 0:
+                    u[:] = b
+                break
+            norm0 = math.sqrt(rr0)
+            if k == 0:
+                u[:] = b
+                if self.warm_start and a_visc is not None and a_visc.shape[0] == n:
+                    u += dt * a_visc
+                    rr = _cg_residual(b, u, self._viscous_accel(d, u, rho, mu), dt, r)
+                else:
+                    rr = rr0
+            else:
+                rr = _cg_residual(b, u, self._viscous_accel(d, u, rho, mu), dt, r)
             it = 0
-            rel = math.sqrt(rr) / bnorm
+            rel = math.sqrt(rr) / norm0
             if rel > self.tolerance:  # the preconditioner only when there is something to solve
-                _jacobi_diagonal(d.x, rho, mu, d.xb, *d.fluid_factor_lists, d.m, d.vol_b, self.wall, d.h, d.period,
-                                 dt, self._diag, self.scale)
+                laplacian_jacobi_diagonal(d.x, rho, mu, d.xb, *d.fluid_factor_lists, d.m, d.psi_b, self.wall, d.h,
+                                          d.period, dt, self._scale, self._diag)
                 rz = _cg_precondition(r, self._diag, p)
             while rel > self.tolerance and it < self.max_iterations:
                 pAp = _cg_curvature(p, self._viscous_accel(d, p, rho, mu), dt)
@@ -234,10 +259,14 @@ class ImplicitViscosity:
                 _cg_direction(p, r, self._diag, rz_new / rz)
                 rz = rz_new
                 it += 1
-                rel = math.sqrt(rr) / bnorm
+                rel = math.sqrt(rr) / norm0
             total += it
-        if self.shear_rate == "corrected":
-            # the shear rate of the solved velocity: the output's, and the next step's mu
-            self._strain(d, u, rho)
+        if self.shear_rate == "corrected" or stress:
+            # the shear rate (and gradient) of the solved velocity: the output's, and the next step's
+            self._strain(d, u, rho, grad_v if stress else None)
             gamma_dot[:] = self._gamma[:, 0]
+        if a_visc is not None and a_visc.shape[0] == n:
+            # the implicit part of the step's viscous acceleration, (u - b) / dt: the next warm start
+            np.subtract(u, b, out=a_visc)
+            a_visc /= dt
         return total, rel

@@ -1,0 +1,127 @@
+"""The viscous operator against the generalized-Newtonian stress (issue 13).
+
+* On a periodic lattice, for a prescribed smooth viscosity mu(z) and a divergence-free
+  v(x) with grad(mu) . (grad v)^T not zero, the discrete acceleration of the "stress"
+  operator (the Morris pair Laplacian plus the (grad v)^T part) converges to
+  (1/rho) div(mu (grad v + grad v^T)) as the spacing halves at fixed h / spacing; the
+  Morris form alone misses the (grad v)^T term and does not converge.
+* On a small block with walls, the implicit matrix A = I - dt L_mu is symmetric to round-off
+  and positive definite, and one implicit step damps a velocity that alternates between
+  particle layers.
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+from rheosph import Simulation, load_scene
+from rheosph.sph import laplacian_viscous_accel
+from rheosph.sph.viscous import corrected_shear_rate, laplacian_jacobi_diagonal, transpose_stress_accel
+
+MU0 = 1000.0  # [Pa s]
+
+
+def _periodic_lattice(n):
+    L = 1.0
+    sim = Simulation(load_scene({
+        "particles": {"spacing": L / n},
+        "fluid": [{"shape": "box", "min": [0, 0, 0], "max": [L, L, L]}],
+        "forces": {"gravity": [0, 0, 0]},
+        "domain": {"min": [0, 0, 0], "max": [L, L, L], "periodic": [True, True, True]},
+    }))
+    return sim, sim._stepper.discretise(sim.particles)
+
+
+def _errors(n):
+    """(Morris, stress) largest error of the acceleration over the largest exact value."""
+    sim, d = _periodic_lattice(n)
+    x, rho = sim.particles.x, sim.particles.rho
+    k = 2.0 * math.pi
+    v = np.stack([np.sin(k * x[:, 1]), np.zeros(d.n), np.sin(k * x[:, 0])], axis=1)  # div v = 0
+    mu = MU0 * (1.0 + 0.5 * np.sin(k * x[:, 2]))
+    # div(mu (grad v + grad v^T)): the x row has grad mu . (grad v)^T = mu'(z) dv_z/dx
+    exact = np.stack([-k * k * mu * np.sin(k * x[:, 1]) + 0.5 * MU0 * k * k * np.cos(k * x[:, 2]) * np.cos(k * x[:, 0]),
+                      np.zeros(d.n), -k * k * mu * np.sin(k * x[:, 0])], axis=1) / rho[:, None]
+    scale = np.full(d.n, sim._stepper.viscosity.scale)
+    lap = np.zeros_like(x)
+    laplacian_viscous_accel(d.x, v, rho, mu, d.xb, d.vb, *d.fluid_factor_lists, d.m, d.psi_b, 1.0, d.h, d.period, lap, scale)
+    grad = np.zeros((d.n, 9))
+    corrected_shear_rate(d.x, v, rho, d.xb, np.zeros((0, 3)), *d.fluid_factor_lists, d.m, d.psi_b, d.vol_b, 1.0,
+                         d.period, True, np.zeros(d.n), grad)
+    tr = np.zeros_like(x)
+    transpose_stress_accel(d.x, rho, mu, grad, d.xb, *d.fluid_factor_lists, d.m, d.vol_b, 1.0, d.period, tr)
+    ref = np.abs(exact).max()
+    return np.abs(lap - exact).max() / ref, np.abs(lap + tr - exact).max() / ref
+
+
+def test_stress_operator_converges_to_the_generalized_newtonian_stress_and_morris_does_not():
+    errs = {n: _errors(n) for n in (8, 16, 32)}
+    for n, (morris, stress) in errs.items():
+        print(f"spacing 1/{n}: Morris {100 * morris:.2f} %, stress {100 * stress:.3f} %")
+    morris = [errs[n][0] for n in (8, 16, 32)]
+    stress = [errs[n][1] for n in (8, 16, 32)]
+    assert stress[1] < stress[0] / 3 and stress[2] < stress[1] / 3  # at least second order
+    assert stress[2] < 0.01
+    assert min(morris) > 0.2  # the missing (grad v)^T term: about 30 % at every spacing
+
+
+def _block():
+    s = 0.1
+    sim = Simulation(load_scene({
+        "particles": {"spacing": s},
+        "material": {"rheology": {"model": "power_law", "K": 0.5, "n": 0.5, "mu_min": 1e-3, "mu_max": 50.0}},
+        "fluid": [{"shape": "box", "min": [0, 0, 0], "max": [0.4, 0.4, 0.4]}],
+        "boundary": [{"type": "box", "min": [0, 0, 0], "max": [0.4, 0.4, 0.4], "open_top": False}],
+        "forces": {"gravity": [0, 0, 0]},
+    }))
+    d = sim._stepper.discretise(sim.particles)
+    rng = np.random.default_rng(3)
+    mu = 1000.0 * rng.uniform(0.5, 2.0, d.n)  # a viscosity varying from particle to particle [Pa s]
+    return sim, d, mu
+
+
+def _matrix(sim, d, mu, dt):
+    """A = I - dt L_mu as a dense (3N, 3N) matrix, column by column."""
+    visc = sim._stepper.viscosity
+    rho = sim.particles.rho
+    scale = np.full(d.n, visc.scale)
+    n3 = 3 * d.n
+    A = np.zeros((n3, n3))
+    e = np.zeros((d.n, 3))
+    acc = np.zeros((d.n, 3))
+    for c in range(n3):
+        e[:] = 0.0
+        e.flat[c] = 1.0
+        laplacian_viscous_accel(d.x, e, rho, mu, d.xb, d.vb, *d.fluid_factor_lists, d.m, d.psi_b, 1.0, d.h, d.period, acc,
+                                scale)
+        A[:, c] = (e - dt * acc).ravel()
+    return A
+
+
+def test_implicit_matrix_is_symmetric_positive_definite_and_its_diagonal_exact():
+    sim, d, mu = _block()
+    dt = 1e-2
+    A = _matrix(sim, d, mu, dt)
+    assert np.abs(A - A.T).max() <= 1e-12 * np.abs(A).max()
+    lam = np.linalg.eigvalsh(0.5 * (A + A.T))
+    assert lam.min() > 0.0
+    print(f"{d.n} particles: eigenvalues of A in [{lam.min():.4f}, {lam.max():.1f}]")
+    diag = np.zeros((d.n, 3))
+    laplacian_jacobi_diagonal(d.x, sim.particles.rho, mu, d.xb, *d.fluid_factor_lists, d.m, d.psi_b, 1.0, d.h,
+                              d.period, dt, np.full(d.n, sim._stepper.viscosity.scale), diag)
+    np.testing.assert_allclose(diag.ravel(), np.diag(A), rtol=1e-12)
+
+
+def test_implicit_step_damps_a_layer_alternating_velocity():
+    """v_x = +-1 from one particle layer to the next (the mode two first derivatives cannot
+    see): one implicit solve at nu dt / h^2 of about 1 takes out more than 90 % of it."""
+    sim, d, mu = _block()
+    z = sim.particles.x[:, 2]
+    layer = np.floor(z / sim.spacing).astype(int)
+    v = np.zeros((d.n, 3))
+    v[:, 0] = np.where(layer % 2 == 0, 1.0, -1.0)
+    dt = (sim.h ** 2) / (mu.mean() / 1000.0)
+    A = _matrix(sim, d, mu, dt)
+    u = np.linalg.solve(A, v.ravel())
+    assert np.linalg.norm(u) < 0.1 * np.linalg.norm(v.ravel())
