@@ -34,14 +34,38 @@ class StatsWriter:
         Header, taken from the first row; None before the first row.
     """
 
-    def __init__(self, path: str | os.PathLike):
+    def __init__(self, path: str | os.PathLike, keep_rows: int | None = None):
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        # newline="" as the csv module asks; line buffering is not enough for csv, flush by hand
-        self._file = open(self.path, "w", newline="", encoding="utf-8")
         self._writer: csv.DictWriter | None = None
         self.columns: list[str] | None = None
         self.rows = 0
+        if keep_rows is not None:
+            self._resume(int(keep_rows))
+            return
+        # newline="" as the csv module asks; line buffering is not enough for csv, flush by hand
+        self._file = open(self.path, "w", newline="", encoding="utf-8")
+        self._good = 0  # end of the last complete row [bytes]
+
+    def _resume(self, keep_rows: int) -> None:
+        """Keep the header and the first ``keep_rows`` rows of the existing file, drop the rest
+        (rows a killed run wrote after its checkpoint), and append after them."""
+        if not self.path.is_file() and keep_rows == 0:
+            self.path.touch()
+        with open(self.path, "r+", newline="", encoding="utf-8") as f:
+            header = f.readline()
+            end = f.tell()
+            for _ in range(keep_rows):
+                if not f.readline().endswith("\n"):
+                    raise ValueError(f"{self.path} has fewer than the {keep_rows} rows the checkpoint counts")
+                end = f.tell()
+            f.truncate(end)
+        self._file = open(self.path, "a", newline="", encoding="utf-8")
+        self._good = end
+        if header.strip():
+            self.columns = next(csv.reader([header]))
+            self._writer = csv.DictWriter(self._file, fieldnames=self.columns, restval="", extrasaction="raise")
+        self.rows = keep_rows
 
     def wants_fields(self, t: float) -> bool:
         """The writer reads no particle field (see ``Simulation.run``)."""
@@ -61,14 +85,23 @@ class StatsWriter:
         """
         if self._file.closed:
             raise ValueError(f"{self.path} is closed")
-        if self._writer is None:
-            self.columns = list(row.keys())
-            self._writer = csv.DictWriter(
-                self._file, fieldnames=self.columns, restval="", extrasaction="raise"
-            )
-            self._writer.writeheader()
-        self._writer.writerow(row)
-        self._file.flush()
+        try:
+            if self._writer is None:
+                self.columns = list(row.keys())
+                self._writer = csv.DictWriter(
+                    self._file, fieldnames=self.columns, restval="", extrasaction="raise"
+                )
+                self._writer.writeheader()
+            self._writer.writerow(row)
+            self._file.flush()
+        except OSError:
+            # a full disk: cut the partial row off, so the file ends with a complete row
+            try:
+                self._file.truncate(self._good)
+            except (OSError, ValueError):
+                pass
+            raise
+        self._good = self._file.tell()
         self.rows += 1
 
     def close(self) -> None:

@@ -19,21 +19,22 @@ representation.
 Points are stored as Float64, floating point fields as Float32 (enough for
 plotting, half the size), integer fields as Int32/Int64 and booleans as UInt8.
 
-Files are written atomically: a temporary file in the same folder, then
-``os.replace``, so a reader (or a crash) never sees half a file.
+Files are written atomically (:mod:`rheosph.io.atomic`: a temporary file in the same
+folder, fsync, then ``os.replace``), so a reader (or a crash) never sees half a file.
 """
 
 from __future__ import annotations
 
 import base64
 import os
-import tempfile
 import xml.etree.ElementTree as ET
 from pathlib import Path
 from typing import Iterable, Mapping
 from xml.sax.saxutils import quoteattr
 
 import numpy as np
+
+from rheosph.io.atomic import atomic_write_bytes
 
 __all__ = [
     "write_polydata",
@@ -72,31 +73,6 @@ _HEADER = np.dtype("<u8")  # header_type="UInt64"
 # ----------------------------------------------------------------------------
 # helpers
 # ----------------------------------------------------------------------------
-
-
-def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
-    """Write ``data`` to ``path`` atomically (temporary file in the same folder + ``os.replace``).
-
-    Parameters
-    ----------
-    path : path-like
-        Destination file. Its folder must exist.
-    data : bytes
-        Full file content.
-    """
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-        os.replace(tmp, path)
-    except BaseException:
-        # KeyboardInterrupt included: never leave the temporary file behind
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
 
 
 def _field_array(name: str, values, n: int) -> np.ndarray:
