@@ -21,6 +21,7 @@ class StepStats:
     pressure_iterations: int
     density_error_avg: float  #: mean relative compression after the projection
     density_error_max: float  #: max relative compression after the projection
+    pressure_converged: int = 1  #: 1 when the density solve reached pressure.eta, 0 when it stopped at max_iterations
     divergence_iterations: int = 0  #: velocity updates of the divergence solve (DFSPH)
     viscosity_iterations: int = 0
     viscosity_residual: float = 0.0

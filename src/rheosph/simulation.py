@@ -4,11 +4,14 @@ owns the state and the clock, and calls the step; it does no physics itself.
 Writers and progress bars reach it only as callbacks handed to ``run``.
 """
 
+import hashlib
+
 import numpy as np
 
 from .boundary import boundary_volumes
 from .boundary.akinci2012 import wall_rest_density
 from .boundary.confine import BoxConfinement
+from .errors import SimulationError
 from .kernels import get_kernel, kernel_id
 from .neighbors import Grid
 from .pressure import PressureProjection
@@ -134,6 +137,9 @@ class Simulation:
         self.time = 0.0
         self.step_count = 0
         self.stats = []
+        self._unconverged = [0, 0]  # steps in a row whose density / viscosity solve stopped unconverged
+        # the walls are rebuilt from the scene on a resume; this digest tells if they came out different
+        self._boundary_digest = hashlib.sha256(np.ascontiguousarray(self.boundary.x).tobytes()).digest()
 
     @property
     def dt(self) -> float:
@@ -145,6 +151,7 @@ class Simulation:
 
         ``shear_rate=False`` lets a step whose physics does not need the shear rate (a
         Newtonian fluid with explicit viscosity) leave ``particles.gamma_dot`` as it was."""
+        t0 = self.time
         st = self._stepper.step(self.particles, self._dt, self.step_count, self.time, shear_rate)
         self.time = st.t
         self.step_count += 1
@@ -152,10 +159,63 @@ class Simulation:
         if not self._fixed:
             tc = self.scene.time
             self._dt = cfl_time_step(self.particles.v, self.spacing, tc.cfl, tc.dt_min, self._dt_max)
+        self._check_convergence(st, t0)
         return st
 
-    def run(self, until=None, callbacks=()):
-        """Step until simulated time ``until`` [s] (default: the scene's time.end).
+    def _check_convergence(self, st, t0: float) -> None:
+        """Fail the run when a solver stopped unconverged for ``max_unconverged_steps`` steps in
+        a row (``pressure.*``: the density solve at ``max_iterations`` above ``eta``;
+        ``viscosity.*``: the implicit solve above its ``tolerance``); 0 never fails."""
+        pc, vc = self.scene.pressure, self.scene.viscosity
+        bad = (not st.pressure_converged,
+               self.implicit_viscosity and not st.viscosity_residual <= vc.tolerance)
+        self._unconverged = [n + 1 if b else 0 for n, b in zip(self._unconverged, bad)]
+        for n, limit, what in (
+                (self._unconverged[0], pc.max_unconverged_steps,
+                 f"the pressure projection stopped at pressure.max_iterations = {pc.max_iterations} above "
+                 f"pressure.eta = {pc.eta:g}"),
+                (self._unconverged[1], vc.max_unconverged_steps,
+                 f"the viscosity solve stopped above viscosity.tolerance = {vc.tolerance:g} (residual "
+                 f"{st.viscosity_residual:.3g})")):
+            if limit and n >= limit:
+                raise SimulationError(st.step, t0, f"{what} for {n} steps in a row (*.max_unconverged_steps = "
+                                      f"{limit}): the solver does not converge at this time step")
+
+    def checkpoint_state(self) -> dict:
+        """The whole state the next step depends on, as a flat dict of numpy arrays
+        (``"particles/x"``, ``"search/verlet_idx"``, ``"sim/clock"``, ...): the particle fields,
+        the stepper's history (``Stepper.checkpoint_state``), time, dt, step count and the
+        solver-failure counters. The arrays are the live ones, not copies: write them out
+        before the next step. ``restore_state`` on a Simulation built from the same scene
+        continues bit for bit (same machine, same thread count)."""
+        state = {f"particles/{f.name}": getattr(self.particles, f.name) for f in self.particles.fields}
+        state.update(self._stepper.checkpoint_state())
+        state["sim/clock"] = np.array([self.time, self._dt], dtype=np.float64)  # [s]
+        state["sim/counters"] = np.array([self.step_count, *self._unconverged], dtype=np.int64)
+        state["sim/boundary_sha256"] = np.frombuffer(self._boundary_digest, dtype=np.uint8)
+        return state
+
+    def restore_state(self, state: dict, dt_factor: float = 1.0) -> None:
+        """Continue from ``checkpoint_state`` (a dict with the same keys, e.g. read back from a
+        file). ``dt_factor`` scales the next step (a retry with a smaller step). Raises
+        ValueError when the state does not fit this simulation (other particle counts, other
+        walls: a changed scene or mesh file)."""
+        n = self.particles.n
+        got = int(np.shape(state["particles/x"])[0])
+        if got != n:
+            raise ValueError(f"the checkpoint has {got} fluid particles, the scene builds {n}")
+        if bytes(np.asarray(state["sim/boundary_sha256"], dtype=np.uint8)) != self._boundary_digest:
+            raise ValueError("the scene's wall particles differ from the checkpoint's (a changed scene or mesh file)")
+        for f in self.particles.fields:
+            setattr(self.particles, f.name, np.array(state[f"particles/{f.name}"], dtype=np.float64, order="C"))
+        self._stepper.restore_state(state)
+        self.time, dt = (float(a) for a in state["sim/clock"])
+        self._dt = dt * float(dt_factor)
+        self.step_count, *self._unconverged = (int(a) for a in state["sim/counters"])
+
+    def run(self, until=None, callbacks=(), max_steps=None):
+        """Step until simulated time ``until`` [s] (default: the scene's time.end), or until
+        ``max_steps`` steps more were made.
 
         Each ``callback(sim, stats)`` is called after every step. In adaptive mode the
         last step is shortened to land on ``until``.
@@ -169,7 +229,8 @@ class Simulation:
         """
         end = float(self.scene.time.end if until is None else until)
         tol = 1e-9 * max(self._dt, 1e-12)
-        while self.time < end - tol:
+        last = None if max_steps is None else self.step_count + int(max_steps)
+        while self.time < end - tol and (last is None or self.step_count < last):
             if not self._fixed and self.time + self._dt > end:
                 self._dt = end - self.time
             t_next = self.time + self._dt

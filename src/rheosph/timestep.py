@@ -131,6 +131,35 @@ class NeighborSearch:
         """Z-order permutation of the fluid particles."""
         return morton_order(x, self.grid)
 
+    def checkpoint_state(self) -> dict:
+        """What the next ``update`` depends on, as arrays: the Verlet lists and the skin they
+        were searched with, their reference positions, the last step's positions (the choice
+        of the skin) and the pair counts (the next queries' capacity). ``restore_state`` of the
+        same dictionary makes the next step search or filter exactly as this one would."""
+        out = {"pairs": np.array([self._pairs["ff"], self._pairs["fb"], self.searches], dtype=np.int64)}
+        if self._verlet is not None:
+            lists, skin = self._verlet
+            out.update(verlet_start=lists.start, verlet_idx=lists.idx, verlet_skin=np.float64(skin),
+                       x_ref=self._x_ref)
+        if self._x_prev is not None:
+            out["x_prev"] = self._x_prev
+        return out
+
+    def restore_state(self, state: dict) -> None:
+        """Undo ``checkpoint_state``: set the lists and positions it saved (copies)."""
+        ff, fb, searches = (int(a) for a in state["pairs"])
+        self._pairs = {"ff": ff, "fb": fb}
+        self.searches = searches
+        self._plan = None
+        self._verlet = None
+        self._x_ref = None
+        if "verlet_start" in state:
+            lists = NeighborList(np.array(state["verlet_start"], dtype=np.int64),
+                                 np.array(state["verlet_idx"], dtype=np.int32))
+            self._verlet = (lists, float(state["verlet_skin"]))
+            self._x_ref = np.array(state["x_ref"], dtype=np.float32)
+        self._x_prev = np.array(state["x_prev"], dtype=np.float32) if "x_prev" in state else None
+
 
 def cfl_time_step(v: np.ndarray, spacing: float, cfl: float, dt_min: float, dt_max: float) -> float:
     """dt = cfl * spacing / max|v| clamped to [dt_min, dt_max] [s]."""
@@ -265,6 +294,7 @@ class Stepper:
             t=t + dt,
             dt=dt,
             pressure_iterations=proj.iterations,
+            pressure_converged=int(proj.converged),
             density_error_avg=proj.density_error_avg,
             density_error_max=proj.density_error_max,
             divergence_iterations=div_it,
@@ -275,3 +305,29 @@ class Stepper:
             wall_time=w5 - w0,
             timings=timings,
         )
+
+    def checkpoint_state(self) -> dict:
+        """Everything of the stepper's history the next step reads, flat (``"search/x_ref"``,
+        ``"pressure/pi_wall"``, ...): the neighbour search, the solvers' kept arrays (a solver
+        without ``checkpoint_state`` keeps none), the wall pressure and the re-sort counter.
+        The per-step scratch (``alpha``, the solvers' work arrays) is overwritten before it is
+        read and is not saved (tests/test_checkpoint.py checks the resumed steps bit for bit)."""
+        out = {"stepper/sorted_at": np.array([self._sorted_at], dtype=np.int64),
+               "boundary/p": self.boundary.p}
+        for name, part in (("search", self.search), ("pressure", self.pressure), ("viscosity", self.viscosity)):
+            keep = getattr(part, "checkpoint_state", None)
+            for key, value in (keep() if keep is not None else {}).items():
+                out[f"{name}/{key}"] = value
+        return out
+
+    def restore_state(self, state: dict) -> None:
+        """Undo ``checkpoint_state`` (``state``: the same flat keys)."""
+        self._sorted_at = int(state["stepper/sorted_at"][0])
+        p = np.asarray(state["boundary/p"], dtype=np.float64)
+        if p.shape != self.boundary.p.shape:
+            raise ValueError(f"the checkpoint has {p.shape[0]} boundary particles, the scene {self.boundary.n}")
+        self.boundary.p[:] = p
+        for name, part in (("search", self.search), ("pressure", self.pressure), ("viscosity", self.viscosity)):
+            sub = {k.split("/", 1)[1]: v for k, v in state.items() if k.startswith(name + "/")}
+            if sub and hasattr(part, "restore_state"):
+                part.restore_state(sub)

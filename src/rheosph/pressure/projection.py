@@ -263,3 +263,17 @@ class PressureProjection:
         # out 5-10 % below rho g (H - z), the divergence solve carrying the rest).
         np.multiply(pi[:nf] + self._pi_div[:nf], rho * rho, out=p)
         return res
+
+    def checkpoint_state(self) -> dict:
+        """What the next step reads of this solver's history (arrays): the wall stiffness and
+        the fluid warm start, the walls active in the last step, and the warm-start counters."""
+        return {"pi_wall": self.pi_wall, "warm": self._warm, "active": self._active,
+                "counters": np.array([self._last_iterations, self._warm_streak], dtype=np.int64)}
+
+    def restore_state(self, state: dict) -> None:
+        """Undo ``checkpoint_state`` (copies); the scratch arrays are rebuilt by ``prepare``."""
+        self.pi_wall = np.array(state["pi_wall"], dtype=np.float64)
+        self._warm = np.array(state["warm"], dtype=np.float64)
+        self._active = np.array(state["active"], dtype=np.int64)
+        self._last_iterations, self._warm_streak = (int(a) for a in state["counters"])
+        self._n = -1
