@@ -20,6 +20,7 @@ from rheosph.boundary.sampling import (
     sample_mesh_surface,
 )
 from rheosph.errors import SceneError
+from rheosph.scene.checks import check_scene
 from rheosph.scene.schema import (
     BoundaryBox,
     BoundaryMesh,
@@ -184,6 +185,8 @@ def _boundary(scene: Scene) -> tuple[np.ndarray, np.ndarray]:
         elif isinstance(obj, BoundaryMesh):
             try:
                 v, f = load_mesh(obj.path, obj.scale, obj.translate)
+                if obj.closed:
+                    _check_watertight(f, f"boundary.{n}")
                 x = sample_mesh_surface(v, f, s)
             except ValueError as exc:
                 raise SceneError(f"boundary.{n}.path: {exc}") from None
@@ -192,6 +195,18 @@ def _boundary(scene: Scene) -> tuple[np.ndarray, np.ndarray]:
         xs.append(x)
         ids.append(np.full(x.shape[0], n, dtype=np.int32))
     return np.concatenate(xs), np.concatenate(ids)
+
+
+def _check_watertight(faces: np.ndarray, where: str) -> None:
+    """Raise ValueError unless every edge of the triangles ``faces`` (F,3) is shared by
+    exactly two of them (a closed surface: the walls have no hole for the fluid to leak
+    through)."""
+    e = np.sort(np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]]), axis=1)
+    _, counts = np.unique(e, axis=0, return_counts=True)
+    bad = int(np.count_nonzero(counts != 2))
+    if bad:
+        raise ValueError(f"the mesh is not watertight ({bad} of {counts.size} edges are not shared by exactly "
+                         f"two triangles); close it, or set {where}.closed = false for an open surface")
 
 
 def _automatic_domain(x: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
@@ -232,9 +247,12 @@ def build_particles(scene: Scene) -> InitialParticles:
     Raises
     ------
     SceneError
-        When no fluid particle remains, a mesh cannot be read (``boundary.<i>.path``),
-        or a given ``[domain]`` does not contain every particle.
+        When the scene would not fit in memory, a fluid block lies outside its container or
+        in its walls, a fixed dt is beyond the CFL limit (:mod:`rheosph.scene.checks`), no
+        fluid particle remains, a mesh cannot be read or is not watertight while ``closed``
+        (``boundary.<i>.path``), or a given ``[domain]`` does not contain every particle.
     """
+    check_scene(scene)  # memory, geometry, time step: before anything is allocated
     s = scene.particles.spacing
     fluid_x, fluid_v, fluid_block = _fluid(scene)
     boundary_x, boundary_object = _boundary(scene)

@@ -15,6 +15,7 @@ is allowed.
 from __future__ import annotations
 
 import copy
+import difflib
 import json
 import math
 import tomllib
@@ -304,6 +305,15 @@ _TYPE_WORDS = {
 }
 
 
+def unknown_field(path: str, allowed: Sequence[str]) -> str:
+    """The message line of an unknown key: the allowed keys and the closest one, e.g.
+    ``output.intervall: unknown field (allowed: interval, fields); did you mean interval?``."""
+    key = path.rsplit(".", 1)[-1]
+    close = difflib.get_close_matches(key, list(allowed), n=1, cutoff=0.6)
+    hint = f"; did you mean {close[0]}?" if close else ""
+    return f"{path}: unknown field (allowed: {', '.join(allowed)}){hint}"
+
+
 def _format_error(err: Mapping[str, Any]) -> str:
     """One message line for one pydantic error dict."""
     kind = err["type"]
@@ -313,7 +323,7 @@ def _format_error(err: Mapping[str, Any]) -> str:
     ctx = err.get("ctx") or {}
     got = f" (got {_show(given)})"
     if kind == "extra_forbidden":
-        return f"{path}: unknown field (allowed: {', '.join(allowed or [])})"
+        return unknown_field(path, allowed or [])
     if kind == "missing":
         return f"{path}: required field missing"
     if kind in ("union_tag_invalid", "union_tag_not_found"):
@@ -443,9 +453,7 @@ def _apply_override(data: dict, key: str, value: Any, label: str) -> None:
         where = ".".join(done) or "(scene)"
         if fields is not None:
             if part not in fields:
-                raise _override_error(
-                    label, ".".join(done + [part]),
-                    f"unknown field (allowed: {', '.join(fields)})")
+                raise SceneError(f"invalid override {label}:\n  " + unknown_field(".".join(done + [part]), list(fields)))
             if not isinstance(node, dict):
                 raise _override_error(label, where, "is not a table")
             if last:

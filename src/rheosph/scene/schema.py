@@ -412,6 +412,9 @@ class BoundaryMesh(_Model):
     scale: float = _field(1.0, "Uniform scale applied to the file's vertices", unit="1", gt=0)
     translate: Vec3 = _field(
         (0.0, 0.0, 0.0), "Translation applied after scaling", unit="m")
+    closed: bool = _field(
+        True, "The mesh must be watertight (every edge shared by two triangles); false for an "
+        "open surface such as a ramp", unit="-")
 
     @field_validator("path", mode="before")
     @classmethod
@@ -511,6 +514,9 @@ class PressureConfig(_Model):
     max_density_error: float = _field(
         0.3, "A step whose summation density exceeds rho0 by more than this fraction anywhere "
         "fails the run (instability detection)", unit="1", gt=0, le=10)
+    max_unconverged_steps: int = _field(
+        20, "A run fails when this many steps in a row stop the density solve at max_iterations "
+        "above eta (a solver that no longer converges); 0 = never", unit="1", ge=0)
     warm_start: bool = _field(
         False, "Start the density solve from half the previous step's stiffness when the previous "
         "step needed more than min_iterations (fewer iterations; off by default: more velocity "
@@ -554,6 +560,9 @@ class ViscosityConfig(_Model):
     wall_friction: float = _field(
         1.0, "Wall friction factor: 1 no-slip walls, 0 walls exert no viscous force", unit="1",
         ge=0, le=1)
+    max_unconverged_steps: int = _field(
+        20, "Implicit solve: a run fails when this many steps in a row end above tolerance; "
+        "0 = never", unit="1", ge=0)
 
 
 class NeighborConfig(_Model):
@@ -582,6 +591,12 @@ class OutputConfig(_Model):
         description="Particle fields written in each frame (positions always are): "
         "velocity, density, pressure, viscosity, shear_rate",
         unit="-")
+    checkpoint_interval: float = _field(
+        0.0, "Simulated time between checkpoints (rheosph run; the CLI's --checkpoint-every adds "
+        "checkpoints by wall time); 0 = none by simulated time", unit="s", ge=0)
+    keep_checkpoints: int = _field(
+        3, "Number of newest checkpoints kept in OUT/checkpoints (older ones are deleted)",
+        unit="1", ge=1, le=1000)
 
     @field_validator("fields")
     @classmethod
