@@ -30,3 +30,12 @@ class SimulationError(RheosphError):
         self.time = time
         self.cause = cause
         super().__init__(f"simulation failed at step {step} (t = {time:.6g} s): {cause}")
+
+
+class UsageError(RheosphError):
+    """The command cannot run as asked (an output folder that holds another run, a resume
+    without a checkpoint, conflicting options). The CLI exits with status 2."""
+
+
+class CheckpointError(RheosphError):
+    """A checkpoint file cannot be read or does not fit the scene. The CLI exits with status 2."""

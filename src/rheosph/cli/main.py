@@ -11,11 +11,17 @@ Exit statuses
 1
     unexpected error: one-line message; ``RHEOSPH_DEBUG=1`` re-raises it for the traceback
 2
-    invalid scene or command line (:class:`rheosph.errors.SceneError`, argparse)
+    invalid scene or command line (:class:`rheosph.errors.SceneError`, argparse), a refused
+    output folder or resume (:class:`~rheosph.errors.UsageError`), an unreadable checkpoint
+    (:class:`~rheosph.errors.CheckpointError`)
 3
     the simulation failed (:class:`rheosph.errors.SimulationError`); outputs kept
+4
+    the outputs could not be written (disk full, no permission); what was kept is listed
+75
+    stopped by SIGINT or SIGTERM after writing a checkpoint; continue with ``--resume``
 130
-    interrupted (Ctrl-C); outputs kept
+    stopped by a second signal (or Ctrl-C outside a run), without a checkpoint; outputs kept
 """
 
 from __future__ import annotations
@@ -30,7 +36,7 @@ from rich.text import Text
 from rheosph.cli import run as _run
 from rheosph.cli import scenes as _scenes
 from rheosph.cli import render as _render
-from rheosph.errors import SceneError, SimulationError
+from rheosph.errors import CheckpointError, SceneError, SimulationError, UsageError
 from rheosph.io.writer import rheosph_version
 
 __all__ = ["main", "build_parser"]
@@ -71,7 +77,7 @@ def main(argv: list[str] | None = None) -> int:
     err_console = Console(stderr=True, highlight=False)
     try:
         return int(args.func(args, console, err_console))
-    except SceneError as exc:
+    except (SceneError, UsageError, CheckpointError) as exc:
         err_console.print(Text(f"error: {exc}", style="red"), soft_wrap=True)
         return EXIT_USAGE
     except SimulationError as exc:  # raised outside a run loop (e.g. while building)

@@ -62,7 +62,8 @@ class ProbeWriter:
         The header: ``t`` and every probe's columns.
     """
 
-    def __init__(self, path: str | os.PathLike, probes: Iterable[Probe], interval: float):
+    def __init__(self, path: str | os.PathLike, probes: Iterable[Probe], interval: float,
+                 resume: dict | None = None):
         interval = float(interval)
         if not interval >= 0.0:
             raise ValueError(f"probe interval must be >= 0 s, got {interval}")
@@ -75,9 +76,17 @@ class ProbeWriter:
         self.columns = ["t"] + [c for p in self.probes for c in p.columns()]
         if len(set(self.columns)) != len(self.columns):
             raise ValueError("probe columns are not unique (repeated probe names?)")
-        self._table = StatsWriter(self.path)
         self._t0: float | None = None
         self._k = [1] * len(self.probes)  # index of each probe's next sample time
+        if resume is not None:  # go on from a checkpoint's state(): its rows kept, later ones dropped
+            self._table = StatsWriter(self.path, keep_rows=int(resume["rows"]))
+            self._t0, self._k = float(resume["t0"]), [int(k) for k in resume["next_index"]]
+        else:
+            self._table = StatsWriter(self.path)
+
+    def state(self) -> dict:
+        """What ``ProbeWriter(..., resume=state)`` needs to go on (for a checkpoint)."""
+        return {"rows": self.rows, "t0": self._t0, "next_index": list(self._k)}
 
     @property
     def rows(self) -> int:

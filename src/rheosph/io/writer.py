@@ -20,7 +20,8 @@ import os
 from pathlib import Path
 from typing import Sequence
 
-from rheosph.io.vtp import atomic_write_bytes, write_polydata, write_pvd
+from rheosph.io.atomic import atomic_write_bytes
+from rheosph.io.vtp import write_polydata, write_pvd
 
 __all__ = ["FrameWriter", "write_config", "rheosph_version"]
 
@@ -146,6 +147,28 @@ class FrameWriter:
         self._t0 = float(sim.time)
         self._k = 1
         self.write_frame(sim)
+
+    def state(self) -> dict:
+        """What :meth:`resume` needs to go on (for a checkpoint): the frames written and the
+        output schedule."""
+        return {"frames": [[t, f] for t, f in self.frames], "t0": self._t0, "next_index": self._k}
+
+    def resume(self, sim, state: dict) -> None:
+        """Go on from ``state`` (:meth:`state` saved in a checkpoint): frames after the
+        checkpoint's are deleted (the resumed run writes them again), ``series.pvd`` is
+        rewritten, ``boundary.vtp`` written if missing."""
+        self.frames_dir.mkdir(parents=True, exist_ok=True)
+        self.frames = [(float(t), str(f)) for t, f in state["frames"]]
+        kept = {Path(f).name for _, f in self.frames}
+        for stale in self.frames_dir.glob("frame_*.vtp"):
+            if stale.name not in kept:
+                stale.unlink()
+        boundary = getattr(sim, "boundary", None)
+        if not self.boundary_path.is_file() and boundary is not None:
+            write_polydata(self.boundary_path, boundary.x, {}, time=float(state["t0"]))
+        self._t0 = float(state["t0"])
+        self._k = int(state["next_index"])
+        write_pvd(self.pvd_path, self.frames)
 
     def wants_fields(self, t: float) -> bool:
         """Whether a step ending at simulated time ``t`` [s] will be followed by a frame (see
