@@ -37,6 +37,7 @@ import numpy as np
 
 from rheosph.errors import CheckpointError
 from rheosph.io.atomic import atomic_file, remove_stale_temporaries
+from rheosph.io.writer import skip_reached
 
 __all__ = ["CheckpointWriter", "write_checkpoint", "read_checkpoint", "list_checkpoints",
            "latest_checkpoint", "FORMAT", "FORMAT_VERSION"]
@@ -194,8 +195,7 @@ class CheckpointWriter:
             return self.last[0]
         t = float(sim.time)
         if self.interval > 0.0:  # skip every checkpoint time already reached
-            while self._t0 + self._k * self.interval - 1e-9 * self.interval <= t:
-                self._k += 1
+            self._k = skip_reached(self._t0, self.interval, self._k, t)
         meta = dict(self._meta())
         meta.update(
             created_utc=_dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),

@@ -22,6 +22,7 @@ from pathlib import Path
 from typing import Iterable
 
 from rheosph.io.stats import StatsWriter
+from rheosph.io.writer import skip_reached
 from rheosph.probes import Probe, evaluate
 
 __all__ = ["ProbeWriter", "probes_from_scene"]
@@ -127,8 +128,7 @@ class ProbeWriter:
             if dt == 0.0:
                 continue
             # skip every sample time already reached (one step may cross several)
-            while self._next_time(i) - 1e-9 * dt <= t:
-                self._k[i] += 1
+            self._k[i] = skip_reached(self._t0, dt, self._k[i], t)
 
     def _write(self, sim, due: list[int]) -> None:
         row = dict.fromkeys(self.columns, "")

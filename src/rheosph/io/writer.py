@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import datetime as _dt
 import json
+import math
 import os
 from pathlib import Path
 from typing import Sequence
@@ -23,9 +24,21 @@ from typing import Sequence
 from rheosph.io.atomic import atomic_write_bytes
 from rheosph.io.vtp import write_polydata, write_pvd
 
-__all__ = ["FrameWriter", "write_config", "rheosph_version"]
+__all__ = ["FrameWriter", "write_config", "rheosph_version", "skip_reached"]
 
 FRAME_PATTERN = "frame_{index:05d}.vtp"
+
+
+def skip_reached(t0: float, interval: float, k: int, t: float) -> int:
+    """The index of the first output time ``t0 + k' * interval`` (k' >= k) not yet reached at
+    simulated time ``t`` [s] (reached: up to 1e-9 interval of round-off). In closed form, so
+    that a tiny interval costs no loop over the skipped times (``output.interval = 1e-12``
+    hung a run in a loop of 10^9 increments)."""
+    tol = 1e-9 * interval
+    k = max(int(k), int(math.floor((t - t0 + tol) / interval)) - 1)
+    while t0 + k * interval - tol <= t:  # at most a few steps: the floor above is within 2 of it
+        k += 1
+    return k
 
 
 def rheosph_version() -> str:
@@ -189,8 +202,7 @@ class FrameWriter:
         if t >= self.next_time - tol:
             self.write_frame(sim)
             # skip every output time already reached (one step may cross several)
-            while self.next_time - tol <= t:
-                self._k += 1
+            self._k = skip_reached(self._t0, self.interval, self._k, t)
 
     @property
     def next_time(self) -> float:
