@@ -87,7 +87,8 @@ def _field_array(name: str, values, n: int) -> np.ndarray:
     if a.dtype == np.bool_:
         a = a.astype("u1")
     elif np.issubdtype(a.dtype, np.floating):
-        a = a.astype("<f4")
+        with np.errstate(over="ignore"):  # beyond float32's 3.4e38: inf in the frame, no warning
+            a = a.astype("<f4")
     elif np.issubdtype(a.dtype, np.signedinteger):
         a = a.astype("<i4" if a.dtype.itemsize <= 4 else "<i8")
     elif np.issubdtype(a.dtype, np.unsignedinteger):

@@ -264,7 +264,7 @@ class MaterialConfig(_Model):
     chosen by ``viscosity_kind``; ``mu = rho0 * nu``.
     """
 
-    density: float = _field(1000.0, "Rest density rho0", unit="kg/m^3", gt=0, le=1e5)
+    density: float = _field(1000.0, "Rest density rho0", unit="kg/m^3", ge=1e-3, le=1e5)
     viscosity: float = _field(
         0.0, "Viscosity: kinematic nu [m^2/s] or dynamic mu [Pa s], see viscosity_kind",
         unit="m^2/s or Pa s", ge=0)
