@@ -8,6 +8,7 @@ it; in-process tests call ``rheosph.cli.main.main``.
 from __future__ import annotations
 
 import errno
+import json
 import os
 import signal
 import subprocess
@@ -229,15 +230,16 @@ def test_injected_nan_stops_with_exit_3_and_keeps_frames(tiny, tmp_path, monkeyp
 
 
 def test_retry_smaller_dt_restarts_from_the_checkpoint(tiny, tmp_path, monkeypatch, capsys):
-    monkeypatch.setattr(cli_run, "_make_simulation", _NaNAt(0.07, times=1))
+    monkeypatch.setattr(cli_run, "_make_simulation", _NaNAt(0.07, times=2))  # fails twice
     out = tmp_path / "o"
     assert _main(tiny, "--out", out, "--until", "0.1", "--retry-smaller-dt") == 0
     err = capsys.readouterr().err
     assert "retry 1 of 3 from checkpoint checkpoint_" in err and "(t = 0.05" in err
+    assert "retry 2 of 3" in err and "x 0.25 of the scene's" in err
     steps = _steps(out)
     assert steps == list(range(len(steps)))
-    config = (out / "config.json").read_text()
-    assert '"retries": 1' in config
+    config = json.loads((out / "config.json").read_text())
+    assert config["run"]["retries"] == 2 and config["scene"]["time"]["dt_max"] == 0.25 * TINY["time"]["dt_max"]
 
 
 def test_unconverged_solver_fails_the_run(tiny, tmp_path, capsys):

@@ -39,7 +39,7 @@ from rheosph.scene.load import _show
 from tiny_scene import TINY, to_toml
 
 EXAMPLES = int(os.environ.get("RHEOSPH_FUZZ_EXAMPLES", "30"))
-TIME_BOUND_S = 120
+TIME_BOUND_S = 60
 
 #: the tiny dam break with every table set, a sphere and a probe; a frame and a checkpoint
 #: every step (2 ms), so that 3 steps write several of each
@@ -58,6 +58,19 @@ BASE = {
     "probe": [{"type": "point", "name": "p0", "position": [0.1, 0.1, 0.05]}],
 }
 
+def _lookup(data, dotted: str):
+    """data[dotted] (list indices allowed), None where missing."""
+    node = data
+    for part in dotted.split("."):
+        if isinstance(node, list) and part.isdigit() and int(part) < len(node):
+            node = node[int(part)]
+        elif isinstance(node, dict) and part in node:
+            node = node[part]
+        else:
+            return None
+    return node
+
+
 #: dotted keys worth mutating (leaves and tables of BASE, and some it leaves unset)
 KEYS = sorted({
     "name", "solver", "particles", "particles.spacing", "particles.kernel", "particles.smoothing_ratio",
@@ -72,6 +85,10 @@ KEYS = sorted({
     "neighbors.sort_every", "neighbors.skin", "output.interval", "output.fields", "output.checkpoint_interval",
     "output.keep_checkpoints", "probe", "probe.0", "probe.0.interval",
 })
+
+#: the keys of KEYS that hold a number in BASE
+NUMERIC_KEYS = [k for k in KEYS if isinstance(_lookup(BASE, k), (int, float)) and not isinstance(
+    _lookup(BASE, k), bool)] + ["probe.0.interval"]
 
 NAMES = ["box", "sphere", "mesh", "fixed", "adaptive", "explicit", "implicit", "auto", "cubic_spline",
          "wendland_c2", "dynamic", "kinematic", "velocity", "pressure", "point", "line", "front", ""]
@@ -126,18 +143,6 @@ def _set(data: dict, dotted: str, value) -> None:
             return
 
 
-def _get(data, dotted: str):
-    node = data
-    for part in dotted.split("."):
-        if isinstance(node, list) and part.isdigit() and int(part) < len(node):
-            node = node[int(part)]
-        elif isinstance(node, dict) and part in node:
-            node = node[part]
-        else:
-            return None
-    return node
-
-
 def _scaled(value, factor):
     if isinstance(value, bool):
         return not value
@@ -152,11 +157,15 @@ def _scaled(value, factor):
 def scene_text(draw, meshes: dict) -> str:
     data = copy.deepcopy(BASE)
     for _ in range(draw(st.sampled_from([0, 1, 1, 1, 2, 3]))):
-        kind = draw(st.sampled_from(["value", "scale", "scale", "scale", "delete", "unknown", "typo", "mesh"]))
+        kind = draw(st.sampled_from(["value", "scale", "scale", "scale", "extreme", "delete", "unknown", "typo",
+                                     "mesh"]))
         key = draw(st.sampled_from(KEYS))
-        if kind == "scale":  # a near-valid value: the current one times a factor (bools flipped)
-            factor = draw(st.sampled_from([0.0, 0.1, 0.5, 0.9, 1.5, 2.0, 10.0, -1.0]))
-            _set(data, key, _scaled(_get(data, key), factor))
+        if kind == "extreme":  # a valid-looking but extreme number in a numeric key (an interval of 1e-12 s)
+            key = draw(st.sampled_from(NUMERIC_KEYS))
+            _set(data, key, draw(st.sampled_from([1e-12, 5e-324, 1e-300, 1e12, 1e300, 10**18])))
+        elif kind == "scale":  # a near-valid value: the current one times a factor (bools flipped)
+            factor = draw(st.sampled_from([0.0, 1e-12, 0.1, 0.5, 0.9, 1.5, 2.0, 10.0, 1e12, -1.0]))
+            _set(data, key, _scaled(_lookup(data, key), factor))
         elif kind == "value":
             _set(data, key, draw(values))
         elif kind == "delete":
@@ -194,7 +203,7 @@ cli_args = st.lists(st.one_of(
 COUNTS: collections.Counter = collections.Counter()
 
 
-class _TimeUp(Exception):
+class _TimeUp(BaseException):  # not Exception: main() would turn it into exit 1
     pass
 
 

@@ -335,9 +335,13 @@ class _Run:
                                  "again with --overwrite")
             self.retries = int(meta.get("retries", 0))
         dump = _with_end(meta["scene"], self.requested)
-        if mode == "retry":
-            dump = _halved(dump)
-        self._build(_scene_from_dump(dump), path, arrays, meta, dt_factor=0.5 if mode == "retry" else 1.0)
+        factor = 1.0
+        if mode == "retry":  # the scene's step halved once per retry, whichever checkpoint this is
+            saved = int(meta.get("retries", 0))
+            for _ in range(self.retries - saved):
+                dump = _halved(dump)
+            factor = 0.5 ** (self.retries - saved)
+        self._build(_scene_from_dump(dump), path, arrays, meta, dt_factor=factor)
 
     def _build(self, scene, path, arrays, meta, dt_factor: float = 1.0) -> None:
         out = self.out_dir
@@ -392,6 +396,9 @@ class _Run:
     def _check_threads(self, meta) -> None:
         import numba
 
+        if meta.get("rheosph_version") != rheosph_version():
+            self.say(f"warning: the checkpoint was written by rheosph {meta.get('rheosph_version')}, this is "
+                     f"{rheosph_version()}: the continuation may differ from an uninterrupted run")
         saved, now = meta.get("numba_threads"), numba.get_num_threads()
         if saved is not None and int(saved) != now:
             self.say(f"warning: the checkpoint was written with {saved} Numba threads, this run has {now}: the "

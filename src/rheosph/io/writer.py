@@ -35,7 +35,10 @@ def skip_reached(t0: float, interval: float, k: int, t: float) -> int:
     that a tiny interval costs no loop over the skipped times (``output.interval = 1e-12``
     hung a run in a loop of 10^9 increments)."""
     tol = 1e-9 * interval
-    k = max(int(k), int(math.floor((t - t0 + tol) / interval)) - 1)
+    ratio = (t - t0 + tol) / interval
+    if not ratio < 2.0**48:  # the interval is below the resolution of t (or inf): every step is due
+        return int(k) + 1
+    k = max(int(k), int(math.floor(ratio)) - 1)
     while t0 + k * interval - tol <= t:  # at most a few steps: the floor above is within 2 of it
         k += 1
     return k
