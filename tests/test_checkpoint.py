@@ -248,7 +248,8 @@ def test_unconverged_solver_fails_the_run(tiny, tmp_path, capsys):
                  "--set", "pressure.eta=1e-9", "--set", "pressure.max_unconverged_steps=3")
     assert code == cli_run.EXIT_SIMULATION
     err = capsys.readouterr().err.replace("\n", "")
-    assert "pressure projection stopped at pressure.max_iterations = 1" in err and "3 steps in a row" in err
+    assert "pressure projection stopped at pressure.max_iterations = 1 with a density error" in err
+    assert "3 steps in a row" in err
     assert len(_steps(out)) == 2  # the third step fails
 
 

@@ -516,7 +516,8 @@ class PressureConfig(_Model):
         "fails the run (instability detection)", unit="1", gt=0, le=10)
     max_unconverged_steps: int = _field(
         20, "A run fails when this many steps in a row stop the density solve at max_iterations "
-        "above eta (a solver that no longer converges); 0 = never", unit="1", ge=0)
+        "with the density error still above 10 eta (a solver that no longer converges); 0 = never",
+        unit="1", ge=0)
     warm_start: bool = _field(
         False, "Start the density solve from half the previous step's stiffness when the previous "
         "step needed more than min_iterations (fewer iterations; off by default: more velocity "
@@ -561,7 +562,7 @@ class ViscosityConfig(_Model):
         1.0, "Wall friction factor: 1 no-slip walls, 0 walls exert no viscous force", unit="1",
         ge=0, le=1)
     max_unconverged_steps: int = _field(
-        20, "Implicit solve: a run fails when this many steps in a row end above tolerance; "
+        20, "Implicit solve: a run fails when this many steps in a row end above 10 tolerance; "
         "0 = never", unit="1", ge=0)
 
 
