@@ -22,6 +22,7 @@ from pathlib import Path
 from typing import Iterable
 
 from rheosph.io.stats import StatsWriter
+from rheosph.io.writer import skip_reached
 from rheosph.probes import Probe, evaluate
 
 __all__ = ["ProbeWriter", "probes_from_scene"]
@@ -62,7 +63,8 @@ class ProbeWriter:
         The header: ``t`` and every probe's columns.
     """
 
-    def __init__(self, path: str | os.PathLike, probes: Iterable[Probe], interval: float):
+    def __init__(self, path: str | os.PathLike, probes: Iterable[Probe], interval: float,
+                 resume: dict | None = None):
         interval = float(interval)
         if not interval >= 0.0:
             raise ValueError(f"probe interval must be >= 0 s, got {interval}")
@@ -75,9 +77,17 @@ class ProbeWriter:
         self.columns = ["t"] + [c for p in self.probes for c in p.columns()]
         if len(set(self.columns)) != len(self.columns):
             raise ValueError("probe columns are not unique (repeated probe names?)")
-        self._table = StatsWriter(self.path)
         self._t0: float | None = None
         self._k = [1] * len(self.probes)  # index of each probe's next sample time
+        if resume is not None:  # go on from a checkpoint's state(): its rows kept, later ones dropped
+            self._table = StatsWriter(self.path, keep_rows=int(resume["rows"]))
+            self._t0, self._k = float(resume["t0"]), [int(k) for k in resume["next_index"]]
+        else:
+            self._table = StatsWriter(self.path)
+
+    def state(self) -> dict:
+        """What ``ProbeWriter(..., resume=state)`` needs to go on (for a checkpoint)."""
+        return {"rows": self.rows, "t0": self._t0, "next_index": list(self._k)}
 
     @property
     def rows(self) -> int:
@@ -118,8 +128,7 @@ class ProbeWriter:
             if dt == 0.0:
                 continue
             # skip every sample time already reached (one step may cross several)
-            while self._next_time(i) - 1e-9 * dt <= t:
-                self._k[i] += 1
+            self._k[i] = skip_reached(self._t0, dt, self._k[i], t)
 
     def _write(self, sim, due: list[int]) -> None:
         row = dict.fromkeys(self.columns, "")

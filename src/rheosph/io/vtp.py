@@ -19,21 +19,22 @@ representation.
 Points are stored as Float64, floating point fields as Float32 (enough for
 plotting, half the size), integer fields as Int32/Int64 and booleans as UInt8.
 
-Files are written atomically: a temporary file in the same folder, then
-``os.replace``, so a reader (or a crash) never sees half a file.
+Files are written atomically (:mod:`rheosph.io.atomic`: a temporary file in the same
+folder, fsync, then ``os.replace``), so a reader (or a crash) never sees half a file.
 """
 
 from __future__ import annotations
 
 import base64
 import os
-import tempfile
 import xml.etree.ElementTree as ET
 from pathlib import Path
 from typing import Iterable, Mapping
 from xml.sax.saxutils import quoteattr
 
 import numpy as np
+
+from rheosph.io.atomic import atomic_write_bytes
 
 __all__ = [
     "write_polydata",
@@ -74,31 +75,6 @@ _HEADER = np.dtype("<u8")  # header_type="UInt64"
 # ----------------------------------------------------------------------------
 
 
-def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
-    """Write ``data`` to ``path`` atomically (temporary file in the same folder + ``os.replace``).
-
-    Parameters
-    ----------
-    path : path-like
-        Destination file. Its folder must exist.
-    data : bytes
-        Full file content.
-    """
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-        os.replace(tmp, path)
-    except BaseException:
-        # KeyboardInterrupt included: never leave the temporary file behind
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
-
-
 def _field_array(name: str, values, n: int) -> np.ndarray:
     """Return ``values`` as a C-contiguous little-endian array of the stored dtype, shape (n, k)."""
     a = np.asarray(values)
@@ -111,7 +87,8 @@ def _field_array(name: str, values, n: int) -> np.ndarray:
     if a.dtype == np.bool_:
         a = a.astype("u1")
     elif np.issubdtype(a.dtype, np.floating):
-        a = a.astype("<f4")
+        with np.errstate(over="ignore"):  # beyond float32's 3.4e38: inf in the frame, no warning
+            a = a.astype("<f4")
     elif np.issubdtype(a.dtype, np.signedinteger):
         a = a.astype("<i4" if a.dtype.itemsize <= 4 else "<i8")
     elif np.issubdtype(a.dtype, np.unsignedinteger):

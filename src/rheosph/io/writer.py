@@ -16,15 +16,32 @@ from __future__ import annotations
 
 import datetime as _dt
 import json
+import math
 import os
 from pathlib import Path
 from typing import Sequence
 
-from rheosph.io.vtp import atomic_write_bytes, write_polydata, write_pvd
+from rheosph.io.atomic import atomic_write_bytes
+from rheosph.io.vtp import write_polydata, write_pvd
 
-__all__ = ["FrameWriter", "write_config", "rheosph_version"]
+__all__ = ["FrameWriter", "write_config", "rheosph_version", "skip_reached"]
 
 FRAME_PATTERN = "frame_{index:05d}.vtp"
+
+
+def skip_reached(t0: float, interval: float, k: int, t: float) -> int:
+    """The index of the first output time ``t0 + k' * interval`` (k' >= k) not yet reached at
+    simulated time ``t`` [s] (reached: up to 1e-9 interval of round-off). In closed form, so
+    that a tiny interval costs no loop over the skipped times (``output.interval = 1e-12``
+    hung a run in a loop of 10^9 increments)."""
+    tol = 1e-9 * interval
+    ratio = (t - t0 + tol) / interval
+    if not ratio < 2.0**48:  # the interval is below the resolution of t (or inf): every step is due
+        return int(k) + 1
+    k = max(int(k), int(math.floor(ratio)) - 1)
+    while t0 + k * interval - tol <= t:  # at most a few steps: the floor above is within 2 of it
+        k += 1
+    return k
 
 
 def rheosph_version() -> str:
@@ -147,6 +164,28 @@ class FrameWriter:
         self._k = 1
         self.write_frame(sim)
 
+    def state(self) -> dict:
+        """What :meth:`resume` needs to go on (for a checkpoint): the frames written and the
+        output schedule."""
+        return {"frames": [[t, f] for t, f in self.frames], "t0": self._t0, "next_index": self._k}
+
+    def resume(self, sim, state: dict) -> None:
+        """Go on from ``state`` (:meth:`state` saved in a checkpoint): frames after the
+        checkpoint's are deleted (the resumed run writes them again), ``series.pvd`` is
+        rewritten, ``boundary.vtp`` written if missing."""
+        self.frames_dir.mkdir(parents=True, exist_ok=True)
+        self.frames = [(float(t), str(f)) for t, f in state["frames"]]
+        kept = {Path(f).name for _, f in self.frames}
+        for stale in self.frames_dir.glob("frame_*.vtp"):
+            if stale.name not in kept:
+                stale.unlink()
+        boundary = getattr(sim, "boundary", None)
+        if not self.boundary_path.is_file() and boundary is not None:
+            write_polydata(self.boundary_path, boundary.x, {}, time=float(state["t0"]))
+        self._t0 = float(state["t0"])
+        self._k = int(state["next_index"])
+        write_pvd(self.pvd_path, self.frames)
+
     def wants_fields(self, t: float) -> bool:
         """Whether a step ending at simulated time ``t`` [s] will be followed by a frame (see
         ``Simulation.run``: fields that cost a sweep of their own are computed for it)."""
@@ -166,8 +205,7 @@ class FrameWriter:
         if t >= self.next_time - tol:
             self.write_frame(sim)
             # skip every output time already reached (one step may cross several)
-            while self.next_time - tol <= t:
-                self._k += 1
+            self._k = skip_reached(self._t0, self.interval, self._k, t)
 
     @property
     def next_time(self) -> float:

@@ -264,7 +264,7 @@ class MaterialConfig(_Model):
     chosen by ``viscosity_kind``; ``mu = rho0 * nu``.
     """
 
-    density: float = _field(1000.0, "Rest density rho0", unit="kg/m^3", gt=0, le=1e5)
+    density: float = _field(1000.0, "Rest density rho0", unit="kg/m^3", ge=1e-3, le=1e5)
     viscosity: float = _field(
         0.0, "Viscosity: kinematic nu [m^2/s] or dynamic mu [Pa s], see viscosity_kind",
         unit="m^2/s or Pa s", ge=0)
@@ -458,6 +458,9 @@ class BoundaryMesh(_WallMotion):
     scale: float = _field(1.0, "Uniform scale applied to the file's vertices", unit="1", gt=0)
     translate: Vec3 = _field(
         (0.0, 0.0, 0.0), "Translation applied after scaling", unit="m")
+    closed: bool = _field(
+        True, "The mesh must be watertight (every edge shared by two triangles); false for an "
+        "open surface such as a ramp", unit="-")
 
     @field_validator("path", mode="before")
     @classmethod
@@ -557,6 +560,10 @@ class PressureConfig(_Model):
     max_density_error: float = _field(
         0.3, "A step whose summation density exceeds rho0 by more than this fraction anywhere "
         "fails the run (instability detection)", unit="1", gt=0, le=10)
+    max_unconverged_steps: int = _field(
+        20, "A run fails when this many steps in a row stop the density solve at max_iterations "
+        "with the density error still above 10 eta (a solver that no longer converges); 0 = never",
+        unit="1", ge=0)
     warm_start: bool = _field(
         False, "Start the density solve from half the previous step's stiffness when the previous "
         "step needed more than min_iterations (fewer iterations; off by default: more velocity "
@@ -618,6 +625,9 @@ class ViscosityConfig(_Model):
         "gradient renormalised (exact for linear fields at walls and free surfaces, no-slip at the "
         "wall face), taken from the solved velocity and used for the next step's viscosity; sph: "
         "the plain SPH gradient of the velocity before the solve (the earlier default)", unit="-")
+    max_unconverged_steps: int = _field(
+        20, "Implicit solve: a run fails when this many steps in a row end above 10 tolerance; "
+        "0 = never", unit="1", ge=0)
 
 
 class NeighborConfig(_Model):
@@ -646,6 +656,12 @@ class OutputConfig(_Model):
         description="Particle fields written in each frame (positions always are): "
         "velocity, density, pressure, viscosity, shear_rate",
         unit="-")
+    checkpoint_interval: float = _field(
+        0.0, "Simulated time between checkpoints (rheosph run; the CLI's --checkpoint-every adds "
+        "checkpoints by wall time); 0 = none by simulated time", unit="s", ge=0)
+    keep_checkpoints: int = _field(
+        3, "Number of newest checkpoints kept in OUT/checkpoints (older ones are deleted)",
+        unit="1", ge=1, le=1000)
 
     @field_validator("fields")
     @classmethod
