@@ -63,3 +63,18 @@ def test_plane_couette_wall_shear_stress_of_a_carreau_yasuda_fluid():
     assert abs(lid / tau - 1.0) < 0.02
     assert abs(floor / tau - 1.0) < 0.02
     assert np.abs(sim.particles.gamma_dot / rate - 1.0).max() < 0.02
+
+
+def test_annulus_fluid_block_fills_the_gap():
+    """``shape = "cylinder"`` with an inner radius: every particle in the gap, as many as the
+    annulus volume over spacing^3 (within 3 %)."""
+    from rheosph.scene.build import build_particles
+
+    s, r1, r2, h = 0.005, 0.05, 0.1, 0.03
+    scene = load_scene({"particles": {"spacing": s},
+                        "fluid": [{"shape": "cylinder", "center": [0, 0, 0], "radius": r2, "inner_radius": r1,
+                                   "height": h}]})
+    x = build_particles(scene).fluid_x
+    r = np.hypot(x[:, 0], x[:, 1])
+    assert r.min() >= r1 and r.max() <= r2 and x[:, 2].min() > 0 and x[:, 2].max() < h
+    assert abs(len(x) / (math.pi * (r2**2 - r1**2) * h / s**3) - 1.0) < 0.03

@@ -25,6 +25,7 @@ from rheosph.scene.schema import (
     BoundaryBox,
     BoundaryMesh,
     FluidBox,
+    FluidCylinder,
     FluidSphere,
     Scene,
 )
@@ -127,12 +128,32 @@ def fluid_sphere_lattice(center, radius: float, spacing: float) -> np.ndarray:
     return c + off[inside]
 
 
+def fluid_cylinder_lattice(center, radius: float, inner_radius: float, height: float, spacing: float) -> np.ndarray:
+    """Points ``center + ((i + 0.5) s, (j + 0.5) s, (k + 0.5) s)`` with
+    ``inner_radius <= r <= radius`` (r from the vertical axis through ``center``) and
+    ``z - center_z < height`` [m]; (n, 3) float64."""
+    c = np.asarray(center, dtype=np.float64).reshape(3)
+    m = int(math.ceil(radius / spacing))
+    i = (np.arange(-m, m, dtype=np.float64) + 0.5) * spacing
+    k = (np.arange(int(math.floor(height / spacing * (1.0 + _TOL))), dtype=np.float64) + 0.5) * spacing
+    k = k[k < height]
+    gx, gy, gz = np.meshgrid(i, i, k, indexing="ij")
+    r2 = gx.ravel() ** 2 + gy.ravel() ** 2
+    inside = (r2 <= (radius * (1.0 + _TOL)) ** 2) & (r2 >= (inner_radius * (1.0 - _TOL)) ** 2)
+    return c + np.stack([gx.ravel(), gy.ravel(), gz.ravel()], axis=1)[inside]
+
+
 def _inside_block(block, x: np.ndarray, spacing: float) -> np.ndarray:
     """Mask of points of ``x`` inside the region a fluid block fills."""
     if isinstance(block, FluidBox):
         lo = np.asarray(block.min) - _TOL * spacing
         hi = np.asarray(block.max) + _TOL * spacing
         return np.all((x >= lo) & (x <= hi), axis=1)
+    if isinstance(block, FluidCylinder):
+        d = x - np.asarray(block.center)
+        r2 = d[:, 0] ** 2 + d[:, 1] ** 2
+        return ((r2 <= (block.radius * (1.0 + _TOL)) ** 2) & (r2 >= (block.inner_radius * (1.0 - _TOL)) ** 2)
+                & (d[:, 2] >= -_TOL * spacing) & (d[:, 2] <= block.height + _TOL * spacing))
     d = x - np.asarray(block.center)
     return np.einsum("ij,ij->i", d, d) <= (block.radius * (1.0 + _TOL)) ** 2
 
@@ -147,6 +168,8 @@ def _fluid(scene: Scene) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
             x = fluid_box_lattice(block.min, block.max, s)
         elif isinstance(block, FluidSphere):
             x = fluid_sphere_lattice(block.center, block.radius, s)
+        elif isinstance(block, FluidCylinder):
+            x = fluid_cylinder_lattice(block.center, block.radius, block.inner_radius, block.height, s)
         else:  # pragma: no cover - the schema admits no other shape
             raise SceneError(f"fluid.{n}.shape: unsupported shape")
         if xs and x.shape[0]:

@@ -52,7 +52,8 @@ def estimate_counts(scene: Scene, spacing: float | None = None) -> tuple[float, 
     """Upper estimates of the particle counts at ``spacing`` [m] (default: the scene's), from
     the shapes alone (nothing is allocated): ``(fluid, boundary, mesh candidates)``.
 
-    Fluid boxes count their lattice exactly, spheres (r / s + 1)^3 4 pi / 3; box containers
+    Fluid boxes count their lattice exactly, spheres (r / s + 1)^3 4 pi / 3, cylinders their
+    annulus area over s^2 times the layers; box containers
     their full wall shell; meshes area / s^2 (and the candidates of their sampling).
     Overlaps are counted twice (an upper bound).
     """
@@ -62,8 +63,10 @@ def estimate_counts(scene: Scene, spacing: float | None = None) -> tuple[float, 
     for block in scene.fluid:
         if isinstance(block, FluidBox):
             fluid += math.prod(float(lattice_count(b - a, s)) for a, b in zip(block.min, block.max))
-        else:
+        elif isinstance(block, FluidSphere):
             fluid += 4.0 / 3.0 * math.pi * (block.radius / s + 1.0) ** 3
+        else:  # a cylinder or annulus
+            fluid += math.pi * ((block.radius / s + 1.0) ** 2 - (block.inner_radius / s) ** 2) * (block.height / s + 1.0)
     boundary = candidates = 0.0
     for obj in scene.boundary:
         if isinstance(obj, BoundaryBox):

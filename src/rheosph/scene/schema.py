@@ -349,8 +349,31 @@ class FluidSphere(_Model):
     velocity: Vec3 = _field((0.0, 0.0, 0.0), "Initial velocity of the ball", unit="m/s")
 
 
+class FluidCylinder(_Model):
+    """``[[fluid]] shape = "cylinder"``: an upright (z-axis) cylinder or annulus of fluid.
+
+    Particles sit at ``center + ((i + 0.5) s, (j + 0.5) s, (k + 0.5) s)`` with
+    ``inner_radius <= r <= radius`` (r the distance from the axis) and ``0 < z - center_z < height``.
+    """
+
+    shape: Literal["cylinder"] = _field("cylinder", "Block shape tag", unit="-")
+    center: Vec3 = _field(..., "Centre of the bottom face (the axis is vertical)", unit="m")
+    radius: float = _field(..., "Outer radius", unit="m", gt=0)
+    inner_radius: float = _field(0.0, "Inner radius (an annulus when > 0); < radius", unit="m", ge=0)
+    height: float = _field(..., "Height along z", unit="m", gt=0)
+    velocity: Vec3 = _field((0.0, 0.0, 0.0), "Initial velocity of the block", unit="m/s")
+
+    @field_validator("inner_radius")
+    @classmethod
+    def _inner_below_outer(cls, value: float, info: ValidationInfo) -> float:
+        outer = info.data.get("radius")
+        if outer is not None and not value < outer:
+            raise PydanticCustomError("inner_radius", "must be below radius ({outer})", {"outer": outer})
+        return value
+
+
 #: one ``[[fluid]]`` entry, chosen by its ``shape`` key
-FluidBlock = Annotated[Union[FluidBox, FluidSphere], Field(discriminator="shape")]
+FluidBlock = Annotated[Union[FluidBox, FluidSphere, FluidCylinder], Field(discriminator="shape")]
 
 
 # --------------------------------------------------------------------------------------

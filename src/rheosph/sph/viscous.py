@@ -200,12 +200,17 @@ def transpose_stress_accel(x, rho, mu, grad, xb, ff_start, ff_idx, ff_f, fb_star
     """The part of the generalized-Newtonian stress divergence that the pair Laplacian leaves out,
     a_i = (1/rho_i) div(mu (grad v)^T)_i [m/s^2], for T_al = mu d v_a / d x_l:
 
-        a_i,l = (1/rho_i) [ sum_j V_j (T_i + T_j)_al gradW_ij,a + w sum_b V_b 2 T_i,al gradW_ib,a ]
+        a_i,l = (1/rho_i) sum_j V_j (T_j - T_i)_al gradW_ij,a
 
-    (the symmetric SPH divergence: pairwise antisymmetric, so it conserves linear momentum;
-    a wall particle takes T_b = T_i). ``grad`` (N, 9): grad[i, 3 a + l] = d v_a / d x_l
-    (``corrected_shear_rate``). For incompressible flow div(mu grad v^T) = grad mu . grad v^T:
-    zero for a uniform mu, not zero wherever mu varies across a curved flow (circular Couette)."""
+    over the fluid neighbours (the difference form: a wall particle, T_b = T_i, adds nothing).
+    The symmetric form sum_j V_j (T_i + T_j) gradW_ij conserves momentum pairwise but adds
+    T_i sum V gradW wherever the neighbourhood's kernel-gradient sum is not zero: at walls
+    sampled off the lattice that was an O(T / h) force (the circular Couette flow of
+    docs/method.md slipped 18 % at its rotating wall with it, 11.6 % with this form). ``grad``
+    (N, 9): grad[i, 3 a + l] = d v_a / d x_l (``corrected_shear_rate``). For incompressible
+    flow div(mu grad v^T) = grad mu . grad v^T: zero for a uniform mu, not zero wherever mu
+    varies across a curved flow. ``xb``, the wall lists, ``vol_b`` and ``wall`` are accepted for
+    the common signature and not used."""
     per = (period[0], period[1], period[2])
     for i in prange(x.shape[0]):
         xi0 = x[i, 0]
@@ -222,9 +227,9 @@ def transpose_stress_accel(x, rho, mu, grad, xb, ff_start, ff_idx, ff_f, fb_star
             mu_j = mu[j]
             # (T_i + T_j)_al gradW_a, gradW = f (dx, dy, dz); T_al = mu grad[3 a + l]
             for l in range(3):
-                t0 = mu_i * grad[i, l] + mu_j * grad[j, l]
-                t1 = mu_i * grad[i, 3 + l] + mu_j * grad[j, 3 + l]
-                t2 = mu_i * grad[i, 6 + l] + mu_j * grad[j, 6 + l]
+                t0 = mu_j * grad[j, l] - mu_i * grad[i, l]
+                t1 = mu_j * grad[j, 3 + l] - mu_i * grad[i, 3 + l]
+                t2 = mu_j * grad[j, 6 + l] - mu_i * grad[i, 6 + l]
                 c = f * (t0 * dx + t1 * dy + t2 * dz)
                 if l == 0:
                     ax += c
@@ -232,20 +237,6 @@ def transpose_stress_accel(x, rho, mu, grad, xb, ff_start, ff_idx, ff_f, fb_star
                     ay += c
                 else:
                     az += c
-        if wall != 0.0:
-            sx = 0.0
-            sy = 0.0
-            sz = 0.0
-            for s in range(np.uint64(fb_start[i]), np.uint64(fb_start[i + 1])):
-                b = np.uint64(fb_idx[s])
-                dx, dy, dz = pair_offset(xi0, xi1, xi2, xb, b, per)
-                f = 2.0 * wall * vol_b[b] * fb_f[s]
-                sx += f * dx
-                sy += f * dy
-                sz += f * dz
-            ax += mu_i * (grad[i, 0] * sx + grad[i, 3] * sy + grad[i, 6] * sz)
-            ay += mu_i * (grad[i, 1] * sx + grad[i, 4] * sy + grad[i, 7] * sz)
-            az += mu_i * (grad[i, 2] * sx + grad[i, 5] * sy + grad[i, 8] * sz)
         inv = 1.0 / rho[i]
         out[i, 0] = ax * inv
         out[i, 1] = ay * inv
