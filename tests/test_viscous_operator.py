@@ -50,7 +50,7 @@ def _errors(n):
     corrected_shear_rate(d.x, v, rho, d.xb, np.zeros((0, 3)), *d.fluid_factor_lists, d.m, d.psi_b, d.vol_b, 1.0,
                          d.period, True, np.zeros(d.n), grad)
     tr = np.zeros_like(x)
-    transpose_stress_accel(d.x, rho, mu, grad, d.xb, *d.fluid_factor_lists, d.m, d.vol_b, 1.0, d.period, tr)
+    transpose_stress_accel(d.x, rho, mu, grad, d.ff_start, d.ff_idx, d.ff_f, d.m, d.period, tr)
     ref = np.abs(exact).max()
     return np.abs(lap - exact).max() / ref, np.abs(lap + tr - exact).max() / ref
 

@@ -14,26 +14,18 @@ from .operators import MORRIS_EPS, morris_pair_weight, morris_wall_weight, pair_
 
 
 @njit(**DEVICE)
-def _accumulate(g, mm, u0, u1, u2, f, dx, dy, dz):
-    """g += u (x) (f x_ij) and the upper triangle of mm += (x_j - x_i) (x) (f x_ij), f = V dW/r."""
+def _accumulate(acc, u0, u1, u2, f, dx, dy, dz):
+    """One pair's share of G = sum u (x) (f x_ij) (9 entries, row by row) and of the upper
+    triangle of M = sum (x_j - x_i) (x) (f x_ij) (m00, m01, m02, m11, m12, m22), f = V dW/r;
+    ``acc`` and the result are those 15 numbers (scalars: no array per particle)."""
     gw0 = f * dx
     gw1 = f * dy
     gw2 = f * dz
-    g[0, 0] += u0 * gw0
-    g[0, 1] += u0 * gw1
-    g[0, 2] += u0 * gw2
-    g[1, 0] += u1 * gw0
-    g[1, 1] += u1 * gw1
-    g[1, 2] += u1 * gw2
-    g[2, 0] += u2 * gw0
-    g[2, 1] += u2 * gw1
-    g[2, 2] += u2 * gw2
-    mm[0, 0] -= dx * gw0
-    mm[0, 1] -= dx * gw1
-    mm[0, 2] -= dx * gw2
-    mm[1, 1] -= dy * gw1
-    mm[1, 2] -= dy * gw2
-    mm[2, 2] -= dz * gw2
+    return (acc[0] + u0 * gw0, acc[1] + u0 * gw1, acc[2] + u0 * gw2,
+            acc[3] + u1 * gw0, acc[4] + u1 * gw1, acc[5] + u1 * gw2,
+            acc[6] + u2 * gw0, acc[7] + u2 * gw1, acc[8] + u2 * gw2,
+            acc[9] - dx * gw0, acc[10] - dx * gw1, acc[11] - dx * gw2,
+            acc[12] - dy * gw1, acc[13] - dy * gw2, acc[14] - dz * gw2)
 
 
 @njit(**PARALLEL)
@@ -61,8 +53,7 @@ def corrected_shear_rate(x, v, rho, xb, vb, ff_start, ff_idx, ff_f, fb_start, fb
         vi0 = v[i, 0]
         vi1 = v[i, 1]
         vi2 = v[i, 2]
-        g = np.zeros((3, 3))
-        mm = np.zeros((3, 3))
+        acc = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
         for s in range(np.uint64(ff_start[i]), np.uint64(ff_start[i + 1])):
             j = np.uint64(ff_idx[s])
             dx, dy, dz = pair_offset(xi0, xi1, xi2, x, j, per)
@@ -70,7 +61,7 @@ def corrected_shear_rate(x, v, rho, xb, vb, ff_start, ff_idx, ff_f, fb_start, fb
             u0 = v[j, 0] - vi0
             u1 = v[j, 1] - vi1
             u2 = v[j, 2] - vi2
-            _accumulate(g, mm, u0, u1, u2, f, dx, dy, dz)
+            acc = _accumulate(acc, u0, u1, u2, f, dx, dy, dz)
         if wall != 0.0 and fb_start[i + 1] > fb_start[i]:
             nx, ny, nz = wall_normal(xi0, xi1, xi2, xb, fb_start, fb_idx, fb_f, psi_b, i, per)
             for s in range(np.uint64(fb_start[i]), np.uint64(fb_start[i + 1])):
@@ -85,36 +76,45 @@ def corrected_shear_rate(x, v, rho, xb, vb, ff_start, ff_idx, ff_f, fb_start, fb
                 u0 = -(2.0 * r0 - rn * nx)
                 u1 = -(2.0 * r1 - rn * ny)
                 u2 = -(2.0 * r2 - rn * nz)
-                _accumulate(g, mm, u0, u1, u2, f, dx, dy, dz)
+                acc = _accumulate(acc, u0, u1, u2, f, dx, dy, dz)
+        g00, g01, g02, g10, g11, g12, g20, g21, g22, m00, m01, m02, m11, m12, m22 = acc
         if correct:
-            # symmetric M: its inverse by cofactors
-            m00, m01, m02 = mm[0, 0], mm[0, 1], mm[0, 2]
-            m11, m12, m22 = mm[1, 1], mm[1, 2], mm[2, 2]
+            # symmetric M: its inverse by cofactors, and grad v = G M^-1
             c00 = m11 * m22 - m12 * m12
             c01 = m02 * m12 - m01 * m22
             c02 = m01 * m12 - m02 * m11
             det = m00 * c00 + m01 * c01 + m02 * c02
             if det > 0.05:  # a full neighbourhood has det 1; a lone particle near 0
                 inv = 1.0 / det
-                mi = np.empty((3, 3))
-                mi[0, 0] = c00 * inv
-                mi[0, 1] = mi[1, 0] = c01 * inv
-                mi[0, 2] = mi[2, 0] = c02 * inv
-                mi[1, 1] = (m00 * m22 - m02 * m02) * inv
-                mi[1, 2] = mi[2, 1] = (m01 * m02 - m00 * m12) * inv
-                mi[2, 2] = (m00 * m11 - m01 * m01) * inv
-                g = g @ mi
-        # g[c, d] ~ d v_c / d x_d
+                i00 = c00 * inv
+                i01 = c01 * inv
+                i02 = c02 * inv
+                i11 = (m00 * m22 - m02 * m02) * inv
+                i12 = (m01 * m02 - m00 * m12) * inv
+                i22 = (m00 * m11 - m01 * m01) * inv
+                g00, g01, g02 = g00 * i00 + g01 * i01 + g02 * i02, g00 * i01 + g01 * i11 + g02 * i12, \
+                    g00 * i02 + g01 * i12 + g02 * i22
+                g10, g11, g12 = g10 * i00 + g11 * i01 + g12 * i02, g10 * i01 + g11 * i11 + g12 * i12, \
+                    g10 * i02 + g11 * i12 + g12 * i22
+                g20, g21, g22 = g20 * i00 + g21 * i01 + g22 * i02, g20 * i01 + g21 * i11 + g22 * i12, \
+                    g20 * i02 + g21 * i12 + g22 * i22
+        # g_cd ~ d v_c / d x_d
         if tensor:
-            for c in range(3):
-                for e in range(3):
-                    grad[i, 3 * c + e] = g[c, e]
-        e00 = 2.0 * g[0, 0]
-        e11 = 2.0 * g[1, 1]
-        e22 = 2.0 * g[2, 2]
-        e01 = g[0, 1] + g[1, 0]
-        e02 = g[0, 2] + g[2, 0]
-        e12 = g[1, 2] + g[2, 1]
+            grad[i, 0] = g00
+            grad[i, 1] = g01
+            grad[i, 2] = g02
+            grad[i, 3] = g10
+            grad[i, 4] = g11
+            grad[i, 5] = g12
+            grad[i, 6] = g20
+            grad[i, 7] = g21
+            grad[i, 8] = g22
+        e00 = 2.0 * g00
+        e11 = 2.0 * g11
+        e22 = 2.0 * g22
+        e01 = g01 + g10
+        e02 = g02 + g20
+        e12 = g12 + g21
         out[i] = math.sqrt(e00 * e00 + e11 * e11 + e22 * e22 + 2.0 * (e01 * e01 + e02 * e02 + e12 * e12))
 
 
@@ -195,8 +195,7 @@ def laplacian_jacobi_diagonal(x, rho, mu, xb, ff_start, ff_idx, ff_f, fb_start, 
 
 
 @njit(**PARALLEL)
-def transpose_stress_accel(x, rho, mu, grad, xb, ff_start, ff_idx, ff_f, fb_start, fb_idx, fb_f, m, vol_b, wall,
-                           period, out):
+def transpose_stress_accel(x, rho, mu, grad, ff_start, ff_idx, ff_f, m, period, out):
     """The part of the generalized-Newtonian stress divergence that the pair Laplacian leaves out,
     a_i = (1/rho_i) div(mu (grad v)^T)_i [m/s^2], for T_al = mu d v_a / d x_l:
 
@@ -209,8 +208,7 @@ def transpose_stress_accel(x, rho, mu, grad, xb, ff_start, ff_idx, ff_f, fb_star
     docs/method.md slipped 18 % at its rotating wall with it, 11.6 % with this form). ``grad``
     (N, 9): grad[i, 3 a + l] = d v_a / d x_l (``corrected_shear_rate``). For incompressible
     flow div(mu grad v^T) = grad mu . grad v^T: zero for a uniform mu, not zero wherever mu
-    varies across a curved flow. ``xb``, the wall lists, ``vol_b`` and ``wall`` are accepted for
-    the common signature and not used."""
+    varies across a curved flow."""
     per = (period[0], period[1], period[2])
     for i in prange(x.shape[0]):
         xi0 = x[i, 0]
@@ -225,18 +223,13 @@ def transpose_stress_accel(x, rho, mu, grad, xb, ff_start, ff_idx, ff_f, fb_star
             dx, dy, dz = pair_offset(xi0, xi1, xi2, x, j, per)
             f = m / rho[j] * ff_f[s]
             mu_j = mu[j]
-            # (T_i + T_j)_al gradW_a, gradW = f (dx, dy, dz); T_al = mu grad[3 a + l]
-            for l in range(3):
-                t0 = mu_j * grad[j, l] - mu_i * grad[i, l]
-                t1 = mu_j * grad[j, 3 + l] - mu_i * grad[i, 3 + l]
-                t2 = mu_j * grad[j, 6 + l] - mu_i * grad[i, 6 + l]
-                c = f * (t0 * dx + t1 * dy + t2 * dz)
-                if l == 0:
-                    ax += c
-                elif l == 1:
-                    ay += c
-                else:
-                    az += c
+            # (T_j - T_i)_al gradW_a with gradW = f (dx, dy, dz) and T_al = mu grad[3 a + l]
+            ax += f * ((mu_j * grad[j, 0] - mu_i * grad[i, 0]) * dx + (mu_j * grad[j, 3] - mu_i * grad[i, 3]) * dy
+                       + (mu_j * grad[j, 6] - mu_i * grad[i, 6]) * dz)
+            ay += f * ((mu_j * grad[j, 1] - mu_i * grad[i, 1]) * dx + (mu_j * grad[j, 4] - mu_i * grad[i, 4]) * dy
+                       + (mu_j * grad[j, 7] - mu_i * grad[i, 7]) * dz)
+            az += f * ((mu_j * grad[j, 2] - mu_i * grad[i, 2]) * dx + (mu_j * grad[j, 5] - mu_i * grad[i, 5]) * dy
+                       + (mu_j * grad[j, 8] - mu_i * grad[i, 8]) * dz)
         inv = 1.0 / rho[i]
         out[i, 0] = ax * inv
         out[i, 1] = ay * inv

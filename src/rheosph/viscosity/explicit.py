@@ -125,8 +125,8 @@ class ExplicitViscosity:
                 laplacian_viscous_accel(d.x, v, rho, mu, d.xb, d.vb, *d.fluid_factor_lists, d.m, d.psi_b, self.wall,
                                         d.h, d.period, self._acc, self._scale)
                 if stress:
-                    transpose_stress_accel(d.x, rho, mu, self._grad, d.xb, *d.fluid_factor_lists, d.m, d.vol_b,
-                                           self.wall, d.period, self._acc_t)
+                    transpose_stress_accel(d.x, rho, mu, self._grad, d.ff_start, d.ff_idx, d.ff_f, d.m, d.period,
+                                           self._acc_t)
                     self._acc += self._acc_t
             else:
                 viscous_accel(d.x, rho, self._sigma, d.xb, *d.fluid_factor_lists, d.m, d.vol_b, self.wall,

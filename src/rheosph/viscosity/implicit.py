@@ -223,8 +223,8 @@ class ImplicitViscosity:
             b[:] = self._v0
             if stress:
                 # the (grad v)^T part, deferred: from the last gradient, on the right-hand side
-                transpose_stress_accel(d.x, rho, mu, grad_v, d.xb, *d.fluid_factor_lists, d.m, d.vol_b, self.wall,
-                                       d.period, self._acc_t)
+                transpose_stress_accel(d.x, rho, mu, grad_v, d.ff_start, d.ff_idx, d.ff_f, d.m, d.period,
+                                       self._acc_t)
                 b += dt * self._acc_t
             if moving:
                 # moving walls: a_mu(u) = L u + c with c = a_mu(0) at the walls' velocity
