@@ -57,7 +57,7 @@ class BoxConfinement:
     ----------
     boxes : list of (inner_min, inner_max, shell_thickness, faces)
         Inner faces [m], wall thickness [m] (layers * spacing), and the six flags
-        (-x, +x, -y, +y, -z, +z) of the faces that have a wall (or a bool: open top).
+        (-x, +x, -y, +y, -z, +z) of the faces that have a wall (``BoundaryBox.face_flags``).
     periodic : (3,) bool
         Periodic axes: no clamping along them.
     margin : float
@@ -69,9 +69,7 @@ class BoxConfinement:
         self.lo = np.array([b[0] for b in boxes], dtype=np.float64).reshape(-1, 3)
         self.hi = np.array([b[1] for b in boxes], dtype=np.float64).reshape(-1, 3)
         self.shell = np.array([b[2] for b in boxes], dtype=np.float64)
-        # per box, the six faces (-x, +x, -y, +y, -z, +z) that have a wall; a bool: open top
-        self.faces = np.array([(True,) * 5 + (not b[3],) if isinstance(b[3], (bool, np.bool_)) else tuple(b[3])
-                               for b in boxes], dtype=np.bool_).reshape(-1, 6)
+        self.faces = np.array([tuple(b[3]) for b in boxes], dtype=np.bool_).reshape(-1, 6)
         self.margin = float(margin)
         self.periodic = np.array(periodic, dtype=np.bool_)
         self._counts = np.zeros(0, dtype=np.int64)

@@ -204,7 +204,7 @@ def _boundary(scene: Scene) -> tuple[np.ndarray, np.ndarray]:
         if isinstance(obj, BoundaryBox):
             periodic = scene.domain.periodic if scene.domain is not None else (False, False, False)
             x = box_walls(obj.min, obj.max, s, obj.n_layers(scene.particles.smoothing_ratio),
-                          open_top=obj.open_top, periodic=periodic, faces=obj.face_flags())
+                          periodic=periodic, faces=obj.face_flags())
         elif isinstance(obj, BoundaryMesh):
             try:
                 v, f = load_mesh(obj.path, obj.scale, obj.translate)

@@ -753,36 +753,35 @@ class _ProbeBase(_Model):
         return value
 
 
-class PointProbe(_ProbeBase):
+class _FieldProbe(_ProbeBase):
+    """A probe that samples one particle field (point, line, plane)."""
+
+    field: ProbeField = _field(
+        "pressure", "Sampled field: pressure, density, velocity, speed, viscosity, shear_rate",
+        unit="-")
+
+
+class PointProbe(_FieldProbe):
     """``[[probe]] type = "point"``: a field at one point (``rheosph.probes.point``)."""
 
     type: Literal["point"] = _field("point", "Probe type tag", unit="-")
-    field: ProbeField = _field(
-        "pressure", "Sampled field: pressure, density, velocity, speed, viscosity, shear_rate",
-        unit="-")
     position: Vec3 = _field(..., "Where the field is sampled", unit="m")
 
 
-class LineProbe(_ProbeBase):
+class LineProbe(_FieldProbe):
     """``[[probe]] type = "line"``: a field at n equally spaced points from start to end."""
 
     type: Literal["line"] = _field("line", "Probe type tag", unit="-")
-    field: ProbeField = _field(
-        "pressure", "Sampled field: pressure, density, velocity, speed, viscosity, shear_rate",
-        unit="-")
     start: Vec3 = _field(..., "First point of the line", unit="m")
     end: Vec3 = _field(..., "Last point of the line", unit="m")
     n: int = _field(10, "Number of points, both ends included (1: start only)", unit="1",
                     ge=1, le=10000)
 
 
-class PlaneProbe(_ProbeBase):
+class PlaneProbe(_FieldProbe):
     """``[[probe]] type = "plane"``: the average of a field over a rectangle of a plane."""
 
     type: Literal["plane"] = _field("plane", "Probe type tag", unit="-")
-    field: ProbeField = _field(
-        "pressure", "Sampled field: pressure, density, velocity, speed, viscosity, shear_rate",
-        unit="-")
     origin: Vec3 = _field(..., "Centre of the rectangle", unit="m")
     normal: Normal3 = _field(..., "Normal of the plane (any length, not zero)", unit="1")
     size: Size2 = _field(..., "Side lengths of the rectangle along the plane axes u and v",
