@@ -193,6 +193,19 @@ def test_truncated_newest_checkpoint_falls_back(tiny, tmp_path, capsys):
     assert all((out / f).is_file() for f in _frames(out))
 
 
+def test_resume_removes_the_temporary_file_of_a_frame_a_killed_run_was_writing(tiny, tmp_path):
+    """A SIGKILL during a frame write leaves ``frames/.frame_N.vtp.XXXX.tmp`` (seen once in the
+    SIGKILL test above): the resume removes it, as --overwrite does."""
+    out = tmp_path / "o"
+    assert _main(tiny, "--out", out, "--until", "0.1") == 0
+    stale = [out / "frames" / ".frame_00099.vtp.abcd1234.tmp", out / ".series.pvd.abcd1234.tmp"]
+    for p in stale:
+        p.write_bytes(b"half a frame")
+    assert _main(tiny, "--out", out, "--resume", "--until", "0.15") == 0
+    assert not any(p.exists() for p in stale)
+    assert not list(out.rglob(".*.tmp"))
+
+
 class _NaNAt:
     """Make real Simulations whose velocity turns NaN after the step ending past ``t`` (only
     in the first ``times`` simulations made)."""

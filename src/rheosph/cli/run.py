@@ -198,6 +198,13 @@ def _clear_run(out_dir: Path) -> None:
     for sub, pattern in (("frames", "frame_*.vtp"), ("checkpoints", "checkpoint_*.npz")):
         for p in (out_dir / sub).glob(pattern):
             p.unlink()
+    _remove_temporaries(out_dir)
+
+
+def _remove_temporaries(out_dir: Path) -> None:
+    """Remove the temporary files a killed run left half written in ``out_dir`` (frames,
+    checkpoints, series.pvd, config.json): before a fresh start and before a resume."""
+    for sub in ("frames", "checkpoints"):
         remove_stale_temporaries(out_dir / sub)
     remove_stale_temporaries(out_dir)
 
@@ -334,6 +341,7 @@ class _Run:
                                  "\nresume with the same scene and --set options (see config.json), or start "
                                  "again with --overwrite")
             self.retries = int(meta.get("retries", 0))
+        _remove_temporaries(self.out_dir)  # a frame the killed run was writing
         dump = _with_end(meta["scene"], self.requested)
         factor = 1.0
         if mode == "retry":  # the scene's step halved once per retry, whichever checkpoint this is
