@@ -16,7 +16,7 @@ import numpy as np
 
 from rheosph import Simulation, load_scene
 from rheosph.sph import laplacian_viscous_accel
-from rheosph.sph.viscous import corrected_shear_rate, laplacian_jacobi_diagonal, transpose_stress_accel
+from rheosph.sph.viscous import corrected_shear_rate, laplacian_apply, laplacian_assemble, transpose_stress_accel
 
 MU0 = 1000.0  # [Pa s]
 
@@ -108,10 +108,22 @@ def test_implicit_matrix_is_symmetric_positive_definite_and_its_diagonal_exact()
     assert lam.min() > 0.0
     print(f"{d.n} particles: eigenvalues of A in [{lam.min():.4f}, {lam.max():.1f}]")
     diag = np.zeros((d.n, 3))
-    laplacian_jacobi_diagonal(d.x, sim.particles.rho, mu, d.xb, *d.fluid_factor_lists, d.m, d.psi_b, 1.0, d.h,
-                              d.period, dt, np.full(d.n, sim._stepper.viscosity.scale), diag,
-                              sim._stepper.viscosity.wall_face)
+    weight, coef = np.zeros(d.ff_idx.shape[0], dtype=np.float32), np.zeros((d.n, 5))
+    laplacian_assemble(d.x, sim.particles.rho, mu, d.xb, *d.fluid_factor_lists, d.m, d.psi_b, 1.0, d.h,
+                       d.period, dt, np.full(d.n, sim._stepper.viscosity.scale), sim._stepper.viscosity.wall_face,
+                       weight, coef, diag)
     np.testing.assert_allclose(diag.ravel(), np.diag(A), rtol=1e-12)
+    # the stored matrix (float32 pair weights) applied column by column: A to float32 rounding,
+    # and exactly symmetric (w_ij and w_ji are the same float)
+    S = np.zeros_like(A)
+    e, out = np.zeros((d.n, 3)), np.zeros((d.n, 3))
+    for c in range(A.shape[0]):
+        e[:] = 0.0
+        e.flat[c] = 1.0
+        laplacian_apply(e, d.ff_start, d.ff_idx, weight, coef, dt, out)
+        S[:, c] = out.ravel()
+    assert np.abs(S - A).max() <= 1e-6 * np.abs(A).max()
+    assert np.abs(S - S.T).max() <= 1e-12 * np.abs(S).max()
 
 
 def test_implicit_step_damps_a_layer_alternating_velocity():

@@ -3,9 +3,9 @@
 from dataclasses import dataclass, field, fields
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
-from ._numba import PARALLEL
+from ._numba import SERIAL
 
 
 PHASES = ("neighbors", "density", "pressure", "viscosity", "rest")
@@ -43,32 +43,41 @@ def kinetic_energy(m: float, v: np.ndarray) -> float:
     return 0.5 * m * float(np.einsum("ij,ij->", v, v))
 
 
-@njit(**PARALLEL)
+@njit(**SERIAL)
 def _bad_counts(x, v, lo, hi, periodic):
-    n = x.shape[0]
-    nonfinite = np.zeros(n, dtype=np.uint8)
-    outside = np.zeros(n, dtype=np.uint8)
-    for i in prange(n):
+    """(particles with a non-finite position or velocity, the first of them, particles outside
+    [lo, hi] on a non-periodic axis, the first of them; -1: none). Serial: a streaming pass
+    over x and v costs less than waking the second thread (see ``rheosph.linalg``)."""
+    n_bad = 0
+    first_bad = -1
+    n_out = 0
+    first_out = -1
+    for i in range(x.shape[0]):
+        bad = False
+        out = False
         for a in range(3):
             if not (np.isfinite(x[i, a]) and np.isfinite(v[i, a])):
-                nonfinite[i] = 1
+                bad = True
             elif not periodic[a] and (x[i, a] < lo[a] or x[i, a] > hi[a]):
-                outside[i] = 1
-    return nonfinite, outside
+                out = True
+        if bad:
+            n_bad += 1
+            if first_bad < 0:
+                first_bad = i
+        elif out:
+            n_out += 1
+            if first_out < 0:
+                first_out = i
+    return n_bad, first_bad, n_out, first_out
 
 
 def check_particles(x, v, lo, hi, periodic) -> str | None:
     """Describe the first problem found (non-finite values, particles outside [lo, hi]), or None."""
-    nonfinite, outside = _bad_counts(x, v, np.asarray(lo, float), np.asarray(hi, float),
-                                     np.asarray(periodic, dtype=np.bool_))
-    nb = int(nonfinite.sum())
+    nb, i, no, k = _bad_counts(x, v, np.asarray(lo, float), np.asarray(hi, float), np.asarray(periodic, dtype=np.bool_))
     if nb:
-        i = int(np.argmax(nonfinite))
         return f"{nb} particle(s) with NaN/Inf position or velocity (first: particle {i})"
-    no = int(outside.sum())
     if no:
-        i = int(np.argmax(outside))
         return (f"{no} particle(s) left the domain [{', '.join(f'{a:.4g}' for a in lo)}] - "
-                f"[{', '.join(f'{a:.4g}' for a in hi)}] m (first: particle {i} at "
-                f"{', '.join(f'{a:.4g}' for a in x[i])} m); the time step may be too large")
+                f"[{', '.join(f'{a:.4g}' for a in hi)}] m (first: particle {k} at "
+                f"{', '.join(f'{a:.4g}' for a in x[k])} m); the time step may be too large")
     return None

@@ -10,68 +10,80 @@ entries (rheosph's implicit viscosity: A = I - dt L_mu, see ``rheosph.viscosity.
 import math
 from dataclasses import dataclass
 
-from numba import njit, prange
+from numba import njit
 
-from ._numba import PARALLEL
+from ._numba import SERIAL
 
 __all__ = ["CGResult", "conjugate_gradient", "residual"]
 
 
-@njit(**PARALLEL)
-def residual(b, x, ax, r):
-    """r = b - A x, with ``ax`` = A x; returns r . r."""
+def _flat(a):
+    """The (N, 3) array ``a`` as a flat view (the kernels below write through it)."""
+    if not a.flags.c_contiguous:
+        raise ValueError("conjugate_gradient works on C-contiguous (N, 3) arrays")
+    return a.reshape(-1)
+
+
+# The vector kernels are serial loops over flat views: they move a few bytes per entry,
+# so a second core adds little, and waking the second thread for a parallel loop cost more
+# than the loop itself (about 0.1 ms with OMP_WAIT_POLICY=PASSIVE against 7-15 us for a
+# serial pass over 13,671 x 3 entries, measured); the flat loop also vectorises where the
+# (i, c) double loop did not (a dot product 7 us against 50 us).
+
+@njit(**SERIAL)
+def _residual(b, ax, r):
     rr = 0.0
-    for i in prange(x.shape[0]):
-        for c in range(3):
-            ri = b[i, c] - ax[i, c]
-            r[i, c] = ri
-            rr += ri * ri
+    for k in range(r.shape[0]):
+        rk = b[k] - ax[k]
+        r[k] = rk
+        rr += rk * rk
     return rr
 
 
-@njit(**PARALLEL)
+def residual(b, x, ax, r):
+    """r = b - A x, with ``ax`` = A x (all (N, 3), C-contiguous); returns r . r. ``x`` is not
+    read: A x is given."""
+    return _residual(_flat(b), _flat(ax), _flat(r))
+
+
+@njit(**SERIAL)
 def _precondition(r, diag, p):
     """p = r / diag; returns r . p."""
     rz = 0.0
-    for i in prange(r.shape[0]):
-        for c in range(3):
-            inv = 1.0 / diag[i, c]
-            p[i, c] = r[i, c] * inv
-            rz += r[i, c] * r[i, c] * inv
+    for k in range(r.shape[0]):
+        z = r[k] / diag[k]
+        p[k] = z
+        rz += r[k] * z
     return rz
 
 
-@njit(**PARALLEL)
+@njit(**SERIAL)
 def _dot(p, ap):
     total = 0.0
-    for i in prange(p.shape[0]):
-        for c in range(3):
-            total += p[i, c] * ap[i, c]
+    for k in range(p.shape[0]):
+        total += p[k] * ap[k]
     return total
 
 
-@njit(**PARALLEL)
+@njit(**SERIAL)
 def _advance(x, r, p, ap, diag, step):
     """x += step p, r -= step A p; returns (r . z, r . r) with z = r / diag."""
     rz = 0.0
     rr = 0.0
-    for i in prange(x.shape[0]):
-        for c in range(3):
-            inv = 1.0 / diag[i, c]
-            x[i, c] += step * p[i, c]
-            ri = r[i, c] - step * ap[i, c]
-            r[i, c] = ri
-            rz += ri * ri * inv
-            rr += ri * ri
+    for k in range(x.shape[0]):
+        x[k] += step * p[k]
+        rk = r[k] - step * ap[k]
+        r[k] = rk
+        rz += rk * rk / diag[k]
+        rr += rk * rk
     return rz, rr
 
 
-@njit(**PARALLEL)
+@njit(**SERIAL)
 def _direction(p, r, diag, beta):
     """p = r / diag + beta p."""
-    for i in prange(p.shape[0]):
-        for c in range(3):
-            p[i, c] = r[i, c] / diag[i, c] + beta * p[i, c]
+    for k in range(p.shape[0]):
+        p[k] = r[k] / diag[k] + beta * p[k]
 
 
 @dataclass(frozen=True)
@@ -111,15 +123,16 @@ def conjugate_gradient(apply, b, x, diagonal, scale: float, tolerance: float, ma
     it = 0
     if rel <= tolerance:
         return CGResult(0, rel)
-    diag = diagonal()
-    rz = _precondition(r, diag, p)
+    xf, rf, pf = _flat(x), _flat(r), _flat(p)
+    diag = _flat(diagonal())
+    rz = _precondition(rf, diag, pf)
     while rel > tolerance and it < max_iterations:
-        ap = apply(p)
-        pap = _dot(p, ap)
+        ap = _flat(apply(p))
+        pap = _dot(pf, ap)
         if pap <= 0.0:
             break
-        rz_new, rr = _advance(x, r, p, ap, diag, rz / pap)
-        _direction(p, r, diag, rz_new / rz)
+        rz_new, rr = _advance(xf, rf, pf, ap, diag, rz / pap)
+        _direction(pf, rf, diag, rz_new / rz)
         rz = rz_new
         it += 1
         rel = math.sqrt(rr) / scale

@@ -10,15 +10,16 @@ wall shell, below the top of an open container.
 """
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
-from .._numba import PARALLEL
+from .._numba import SERIAL
 
 
-@njit(**PARALLEL)
+@njit(**SERIAL)
 def _confine(x, v, lo, hi, shell, faces, periodic, margin, counts):
+    # serial: a few compares per particle cost less than waking the second thread
     n = x.shape[0]
-    for i in prange(n):
+    for i in range(n):
         hits = 0
         for k in range(lo.shape[0]):
             inside_shell = True

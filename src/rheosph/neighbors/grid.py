@@ -576,13 +576,15 @@ def active_transpose(lists: NeighborList, n_sources: int, work: np.ndarray = Non
     return active, NeighborList(lists.start, local_idx), NeighborList(t_start, t_idx)
 
 
-@njit(**PARALLEL)
+@njit(**SERIAL)
 def _max_relative_displacement(x, x_ref):
+    """Largest |(x_i - x_ref,i) - mean displacement| [m]. Serial: two streaming passes cost
+    less than waking the second thread twice (see ``rheosph.linalg``)."""
     n = x.shape[0]
     sx = 0.0
     sy = 0.0
     sz = 0.0
-    for i in prange(n):
+    for i in range(n):
         sx += x[i, 0] - x_ref[i, 0]
         sy += x[i, 1] - x_ref[i, 1]
         sz += x[i, 2] - x_ref[i, 2]
@@ -590,7 +592,7 @@ def _max_relative_displacement(x, x_ref):
     cy = sy / max(n, 1)
     cz = sz / max(n, 1)
     worst = 0.0
-    for i in prange(n):
+    for i in range(n):
         dx = x[i, 0] - x_ref[i, 0] - cx
         dy = x[i, 1] - x_ref[i, 1] - cy
         dz = x[i, 2] - x_ref[i, 2] - cz

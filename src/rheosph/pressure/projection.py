@@ -48,9 +48,9 @@ Additions (the paper is silent on walls and the free surface):
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
-from .._numba import PARALLEL
+from .._numba import SERIAL
 from ..sph import add_divergence_of_uniform, divergence_all, pressure_accel_walls, wall_density, wall_diagonal
 
 
@@ -64,16 +64,17 @@ class ProjectionResult:
     converged: bool
 
 
-@njit(**PARALLEL)
+@njit(**SERIAL)
 def _stiffness_increment(rho, drho, inv_diag, dt, rho0, nf, density, err, dpi):
     """err_a = max(rho*_a - rho0, 0) / rho0 with rho*_a = rho_a + dt drho_a (rho_a = rho0 when
     ``density`` is false: the divergence solve), and the
     increment of pi = k / rho = p / rho^2: dpi_a = max(rho*_a - rho0, 0) / (dt^2 diag_a)
     (that is k_a = (rho*_a - rho0) alpha_a / dt^2 with alpha_a = rho_a / diag_a, Eq. 21).
-    Returns the sum of err over the first ``nf`` rows (the fluid)."""
+    Returns the sum of err over the first ``nf`` rows (the fluid). Serial: a few bytes per
+    particle, cheaper than waking the second thread (see ``rheosph.linalg``)."""
     inv_dt2 = 1.0 / (dt * dt)
     total = 0.0
-    for a in prange(drho.shape[0]):
+    for a in range(drho.shape[0]):
         e = (rho[a] - rho0 if density else 0.0) + dt * drho[a]
         if e > 0.0:
             err[a] = e / rho0

@@ -493,7 +493,7 @@ def morris_pair_weight(xi0, xi1, xi2, s_i, mu_i, rho_i, x, scale, mu, rho, j, m,
     r = |x_i - x_j| (minimum image on the periodic axes ``per``), f = ``ff_f[s]`` = dW/r
     [1/m^5] of the pair in slot s, ``eps2`` = MORRIS_EPS h^2 [m^2]. The one definition that
     the operator (``laplacian_viscous_accel``) and its Jacobi diagonal
-    (``sph.viscous.laplacian_jacobi_diagonal``) share, so that the diagonal is exactly the
+    (``sph.viscous.laplacian_assemble``) share, so that the diagonal is exactly the
     operator's.
 
     The loads follow the pair offset in the order below on purpose: with the ``reassoc``

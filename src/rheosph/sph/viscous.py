@@ -156,14 +156,24 @@ def laplacian_local_scale(x, rho, xb, ff_start, ff_idx, ff_f, fb_start, fb_idx, 
 
 
 @njit(**PARALLEL)
-def laplacian_jacobi_diagonal(x, rho, mu, xb, ff_start, ff_idx, ff_f, fb_start, fb_idx, fb_f, m, psi_b, wall, h,
-                              period, dt, scale, out, face):
-    """Diagonal [1] of A = I - dt L_mu for ``sph.laplacian_viscous_accel`` with the same weights,
-    taken from the same device functions (``sph.operators.morris_pair_weight``,
-    ``morris_wall_weight``), per component into ``out`` (N, 3): 1 - dt [sum_j w_ij + sum_b
-    w_ib (beta_ib - (beta_ib - 1) n_c^2)], the wall term from the extrapolated tangential
-    velocity beta v_i - (beta - 1) (v_i . n) n (``face`` [m]: as in
-    ``sph.laplacian_viscous_accel``; beta = 2 is the mirror). ``dt`` [s]."""
+def laplacian_assemble(x, rho, mu, xb, ff_start, ff_idx, ff_f, fb_start, fb_idx, fb_f, m, psi_b, wall, h, period, dt,
+                       scale, face, weight, wall_coef, out):
+    """The implicit matrix A = I - dt L_mu of ``sph.laplacian_viscous_accel`` with static walls,
+    stored for ``laplacian_apply``, and its Jacobi diagonal, from the same device functions
+    (``sph.operators.morris_pair_weight``, ``morris_wall_weight``):
+
+    * ``weight[s]`` (float32, one per fluid pair slot of ``ff_idx``): w_ij < 0 [1/s];
+    * ``wall_coef`` (N, 5): (sum_b w_ib beta_ib, sum_b w_ib (beta_ib - 1), n) with n the wall
+      normal at i, so that the wall term of a_i is WB v_i - WN (v_i . n) n (the tangential
+      velocity extrapolated to the face: beta v_i - (beta - 1) (v_i . n) n per wall particle);
+      zeros without walls or with ``wall`` = 0;
+    * ``out`` (N, 3): diag(A) [1] per component, 1 - dt [sum_j w_ij + WB - WN n_c^2].
+
+    ``face`` [m], ``scale`` and the rest as in ``sph.laplacian_viscous_accel``; ``dt`` [s]. The
+    weights are symmetric (w_ij and w_ji come from the same arithmetic), so A stays symmetric
+    in float32; their rounding (1e-7 relative) is far below any CG tolerance. Storing them makes
+    each application of A a gather of v_j and one weight per pair instead of the weight's six
+    loads and its arithmetic."""
     per = (period[0], period[1], period[2])
     eps2 = MORRIS_EPS * h * h
     for i in prange(x.shape[0]):
@@ -175,8 +185,10 @@ def laplacian_jacobi_diagonal(x, rho, mu, xb, ff_start, ff_idx, ff_f, fb_start, 
         s_i = scale[i]
         acc = 0.0
         for s in range(np.uint64(ff_start[i]), np.uint64(ff_start[i + 1])):
-            acc += morris_pair_weight(xi0, xi1, xi2, s_i, mu_i, rho_i, x, scale, mu, rho, np.uint64(ff_idx[s]), m,
-                                      ff_f, s, per, eps2)
+            w = morris_pair_weight(xi0, xi1, xi2, s_i, mu_i, rho_i, x, scale, mu, rho, np.uint64(ff_idx[s]), m,
+                                   ff_f, s, per, eps2)
+            weight[s] = w
+            acc += w
         wb = 0.0  # sum_b w_ib beta_ib
         wn = 0.0  # sum_b w_ib (beta_ib - 1)
         nx = 0.0
@@ -190,9 +202,40 @@ def laplacian_jacobi_diagonal(x, rho, mu, xb, ff_start, ff_idx, ff_f, fb_start, 
                 beta = wall_beta(dx, dy, dz, nx, ny, nz, d_i)
                 wb += w * beta
                 wn += w * (beta - 1.0)
+        wall_coef[i, 0] = wb
+        wall_coef[i, 1] = wn
+        wall_coef[i, 2] = nx
+        wall_coef[i, 3] = ny
+        wall_coef[i, 4] = nz
         out[i, 0] = 1.0 - dt * (acc + wb - wn * nx * nx)
         out[i, 1] = 1.0 - dt * (acc + wb - wn * ny * ny)
         out[i, 2] = 1.0 - dt * (acc + wb - wn * nz * nz)
+
+
+@njit(**PARALLEL)
+def laplacian_apply(u, ff_start, ff_idx, weight, wall_coef, dt, out):
+    """A u = u - dt L_mu u [m/s] into ``out`` (N, 3) from the matrix that ``laplacian_assemble``
+    stored (``weight``, ``wall_coef``): a_i = sum_j w_ij (u_i - u_j) + WB u_i - WN (u_i . n) n,
+    the same operator as ``sph.laplacian_viscous_accel`` with static walls, at a gather of u_j
+    and one float32 weight per pair."""
+    for i in prange(u.shape[0]):
+        ui0 = u[i, 0]
+        ui1 = u[i, 1]
+        ui2 = u[i, 2]
+        ax = 0.0
+        ay = 0.0
+        az = 0.0
+        for s in range(np.uint64(ff_start[i]), np.uint64(ff_start[i + 1])):
+            j = np.uint64(ff_idx[s])
+            w = np.float64(weight[s])
+            ax += w * (ui0 - u[j, 0])
+            ay += w * (ui1 - u[j, 1])
+            az += w * (ui2 - u[j, 2])
+        wb = wall_coef[i, 0]
+        wn = wall_coef[i, 1] * (ui0 * wall_coef[i, 2] + ui1 * wall_coef[i, 3] + ui2 * wall_coef[i, 4])
+        out[i, 0] = ui0 - dt * (ax + wb * ui0 - wn * wall_coef[i, 2])
+        out[i, 1] = ui1 - dt * (ay + wb * ui1 - wn * wall_coef[i, 3])
+        out[i, 2] = ui2 - dt * (az + wb * ui2 - wn * wall_coef[i, 4])
 
 
 @njit(**PARALLEL)

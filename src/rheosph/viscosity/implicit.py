@@ -19,8 +19,12 @@ For the new velocity u the system
     A u = u - dt L_mu u = v** + dt a_T + dt c     (c: moving walls' share)
 
 is symmetric positive definite (the pair weights are symmetric in i and j, and m L_mu is a
-weighted graph Laplacian), so it is solved by matrix-free conjugate gradients with its exact
-Jacobi diagonal, in Numba kernels. CG starts from v** + dt (the last step's implicit viscous
+weighted graph Laplacian), so it is solved by conjugate gradients with its exact Jacobi
+diagonal, in Numba kernels. One pass per Picard update stores the matrix as one float32
+weight per fluid pair and five numbers per particle for the wall term
+(``sph.viscous.laplacian_assemble``), and each application of A is then a gather of the
+neighbours' velocities (``laplacian_apply``; on the paper's column it cost about 0.55 ms a
+call against 0.8-1.1 ms for recomputing the weights, measured). CG starts from v** + dt (the last step's implicit viscous
 acceleration) and stops when the residual is ``tolerance`` times the residual of u = b, the
 size of the step's viscous correction. mu is frozen per Picard update;
 ``nonlinear_iterations`` > 1 re-evaluates mu(gamma_dot) (and grad v) with the new velocity
@@ -41,22 +45,12 @@ model and freezes mu per Picard update, which keeps A symmetric positive definit
 import math
 
 import numpy as np
-from numba import njit, prange
 
-from .._numba import PARALLEL
 from ..linalg import conjugate_gradient, residual
 from ..sph import laplacian_viscous_accel, morris_lattice_scale, strain_rate
-from ..sph.viscous import (corrected_shear_rate, laplacian_jacobi_diagonal, laplacian_local_scale,
+from ..sph.viscous import (corrected_shear_rate, laplacian_apply, laplacian_assemble, laplacian_local_scale,
                             transpose_stress_accel)
 from .explicit import wall_face
-
-
-@njit(**PARALLEL)
-def _identity_minus(u, acc, dt, out):
-    """out = u - dt acc: A u = u - dt a_mu(u) from the viscous acceleration ``acc`` of u."""
-    for i in prange(u.shape[0]):
-        for c in range(3):
-            out[i, c] = u[i, c] - dt * acc[i, c]
 
 
 class ImplicitViscosity:
@@ -92,7 +86,6 @@ class ImplicitViscosity:
         self.operator = operator
         self.warm_start = bool(warm_start)
         self.shear_rate = shear_rate
-        self._vb = np.zeros((0, 3))  # zero wall velocity: the linear part of the operator
         self._zero = np.zeros((0, 3))
         self.model = model
         self.dynamic_factor = float(dynamic_factor)
@@ -101,6 +94,8 @@ class ImplicitViscosity:
         self.nonlinear_iterations = int(nonlinear_iterations)
         self.wall = float(wall)
         self._n = -1
+        self._weight = np.zeros(0, dtype=np.float32)  # the stored pair weights of A (``_assemble``)
+        self._dt = 0.0
 
     #: the solve is implicit: no viscous limit on the step (``time_step_limit``)
     implicit = True
@@ -135,6 +130,7 @@ class ImplicitViscosity:
             self._r = np.zeros((n, 3))
             self._p = np.zeros((n, 3))
             self._au = np.zeros((n, 3))
+            self._wall_coef = np.zeros((n, 5))
             self._n = n
 
     def _strain(self, d, u, rho, grad=None):
@@ -147,25 +143,27 @@ class ImplicitViscosity:
             return
         strain_rate(d.x, u, rho, d.xb, *d.fluid_factor_lists, d.m, d.vol_b, self.wall, d.period, self._gamma)
 
-    def _viscous_accel(self, d, u, rho, mu, vb=None):
-        """a_mu(u) into ``self._acc``: the pair form of the viscous acceleration, linear in u (static
-        walls); A u = u - dt a_mu(u). ``vb``: the walls' velocity instead (the affine part)."""
-        if self._vb.shape[0] != d.xb.shape[0]:
-            self._vb = np.zeros((d.xb.shape[0], 3))
-        laplacian_viscous_accel(d.x, u, rho, mu, d.xb, self._vb if vb is None else vb,
-                                self._vb if vb is None else d.wb, *d.fluid_factor_lists, d.m,
+    def _wall_drive(self, d, rho, mu):
+        """c = a_mu(0) [m/s^2] into ``self._acc``: the pair form of the viscous acceleration of a
+        fluid at rest between the moving walls (velocity ``d.vb``, rotation ``d.wb``), the affine
+        part of a_mu(u) = L u + c that the stored matrix (static walls) leaves out."""
+        laplacian_viscous_accel(d.x, self._zero, rho, mu, d.xb, d.vb, d.wb, *d.fluid_factor_lists, d.m,
                                 d.psi_b, self.wall, d.h, d.period, self._acc, self._scale, self.wall_face)
         return self._acc
 
-    def _jacobi_diagonal(self, d, rho, mu, dt):
-        """diag(A) into ``self._diag``: CG's preconditioner."""
-        laplacian_jacobi_diagonal(d.x, rho, mu, d.xb, *d.fluid_factor_lists, d.m, d.psi_b, self.wall, d.h,
-                                  d.period, dt, self._scale, self._diag, self.wall_face)
-        return self._diag
+    def _assemble(self, d, rho, mu, dt):
+        """A = I - dt L_mu (static walls) stored for ``_operator``, and diag(A), CG's
+        preconditioner, into ``self._diag`` (``sph.viscous.laplacian_assemble``)."""
+        npairs = d.ff_idx.shape[0]
+        if self._weight.shape[0] < npairs:
+            self._weight = np.zeros(int(1.25 * npairs) + 16, dtype=np.float32)
+        laplacian_assemble(d.x, rho, mu, d.xb, *d.fluid_factor_lists, d.m, d.psi_b, self.wall, d.h, d.period, dt,
+                           self._scale, self.wall_face, self._weight, self._wall_coef, self._diag)
 
-    def _operator(self, d, u, rho, mu, dt):
-        """A u = u - dt a_mu(u) into ``self._au`` (the matrix of the solve, applied)."""
-        _identity_minus(u, self._viscous_accel(d, u, rho, mu), dt, self._au)
+    def _operator(self, d, u):
+        """A u = u - dt a_mu(u) into ``self._au`` (the matrix of the solve, as ``_assemble`` stored
+        it, applied)."""
+        laplacian_apply(u, d.ff_start, d.ff_idx, self._weight, self._wall_coef, self._dt, self._au)
         return self._au
 
     def update_viscosity(self, d, u, rho, mu, gamma_dot):
@@ -224,9 +222,11 @@ class ImplicitViscosity:
                 b += dt * self._acc_t
             if moving:
                 # moving walls: a_mu(u) = L u + c with c = a_mu(0) at the walls' velocity
-                b += dt * self._viscous_accel(d, self._zero, rho, mu, d.vb)
+                b += dt * self._wall_drive(d, rho, mu)
+            self._dt = dt
+            self._assemble(d, rho, mu, dt)
             # the scale of the stopping rule: the residual of u = b, |dt a_mu(b)| (+ the deferred part)
-            rr0 = residual(b, b, self._operator(d, b, rho, mu, dt), r)
+            rr0 = residual(b, b, self._operator(d, b), r)
             if rr0 == 0.0:
                 if k == 0:
                     u[:] = b
@@ -238,8 +238,7 @@ class ImplicitViscosity:
                     u += dt * a_visc
                 else:
                     rr = rr0  # r holds the start's residual already
-            res = conjugate_gradient(lambda y: self._operator(d, y, rho, mu, dt), b, u,
-                                     lambda: self._jacobi_diagonal(d, rho, mu, dt), math.sqrt(rr0),
+            res = conjugate_gradient(lambda y: self._operator(d, y), b, u, lambda: self._diag, math.sqrt(rr0),
                                      self.tolerance, self.max_iterations, r, p, rr)
             it, rel = res.iterations, res.relative
             total += it
