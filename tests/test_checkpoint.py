@@ -214,8 +214,8 @@ class _NaNAt:
     def __init__(self, t: float, times: int = 99):
         self.t, self.times, self.made = t, times, 0
 
-    def __call__(self, scene):
-        sim = Simulation(scene)
+    def __call__(self, scene, threads="auto"):
+        sim = Simulation(scene, threads=threads)
         self.made += 1
         if self.made <= self.times:
             step = sim.step

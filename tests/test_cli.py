@@ -204,7 +204,7 @@ def fake_api(monkeypatch):
             raise SceneError(ctl.scene_error)
         return FakeScene()
 
-    def make(scene):
+    def make(scene, threads="auto"):
         sim = FakeSimulation(scene)
         sim.fail = ctl.fail
         return sim

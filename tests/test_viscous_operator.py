@@ -51,6 +51,12 @@ def _errors(n):
                          d.vol_b, 1.0, d.period, True, np.zeros(d.n), grad, 0.0)
     tr = np.zeros_like(x)
     transpose_stress_accel(d.x, rho, mu, grad, d.ff_start, d.ff_idx, d.ff_f, d.m, d.period, tr)
+    # the implicit solve takes the same term from the sweep that stores its matrix
+    fused = np.zeros_like(x)
+    laplacian_assemble(d.x, rho, mu, d.xb, *d.fluid_factor_lists, d.m, d.psi_b, 1.0, d.h, d.period, 1e-3, scale, 0.0,
+                       np.zeros(d.ff_idx.shape[0], dtype=np.float32), np.zeros((d.n, 5)), np.zeros((d.n, 3)), grad,
+                       True, fused)
+    np.testing.assert_allclose(fused, tr, rtol=0.0, atol=1e-12 * np.abs(tr).max())
     ref = np.abs(exact).max()
     return np.abs(lap - exact).max() / ref, np.abs(lap + tr - exact).max() / ref
 
@@ -111,7 +117,7 @@ def test_implicit_matrix_is_symmetric_positive_definite_and_its_diagonal_exact()
     weight, coef = np.zeros(d.ff_idx.shape[0], dtype=np.float32), np.zeros((d.n, 5))
     laplacian_assemble(d.x, sim.particles.rho, mu, d.xb, *d.fluid_factor_lists, d.m, d.psi_b, 1.0, d.h,
                        d.period, dt, np.full(d.n, sim._stepper.viscosity.scale), sim._stepper.viscosity.wall_face,
-                       weight, coef, diag)
+                       weight, coef, diag, np.zeros((0, 9)), False, np.zeros((0, 3)))
     np.testing.assert_allclose(diag.ravel(), np.diag(A), rtol=1e-12)
     # the stored matrix (float32 pair weights) applied column by column: A to float32 rounding,
     # and exactly symmetric (w_ij and w_ji are the same float)

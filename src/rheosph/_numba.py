@@ -8,17 +8,16 @@ detection relies on.
 Kernels never read tunable module globals (Numba freezes globals at compile
 time); every tunable is an argument.
 
-Threads: Numba's OpenMP layer (the one it picks here) keeps its worker threads spinning
-after each parallel loop by default. A step runs hundreds of short parallel loops, so when
-another process holds one of the cores the spinning threads take turns with it and a step
-on 2 threads ran several times slower than on 1 (docs/performance.md,
-benchmarks/threads_under_load.py). With OMP_WAIT_POLICY=PASSIVE idle threads sleep, so it
-is the default here, set before the OpenMP runtime loads, unless the user set it.
+Threads: Numba's OpenMP layer (the one it picks here) keeps its idle worker threads
+spinning for a while after each parallel loop (libgomp's default, GOMP_SPINCOUNT 300,000,
+then they sleep). A step runs a few dozen short parallel loops, so on an idle machine the
+spin is what makes two threads faster than one: with OMP_WAIT_POLICY=PASSIVE (rheosph's
+default before) each loop waited for a sleeping thread to wake, and two threads were slower
+than one (docs/performance.md). When another process holds a core, the spinning threads
+stall instead; ``rheosph.threads.ThreadTuner`` (``Simulation(threads="auto")``, the
+default) then runs the steps on one thread. rheosph sets no OpenMP variable: the user's
+OMP_WAIT_POLICY / GOMP_SPINCOUNT apply as they are.
 """
-
-import os
-
-os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 FASTMATH = frozenset({"nsz", "arcp", "contract", "afn", "reassoc"})
 

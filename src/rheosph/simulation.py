@@ -18,6 +18,7 @@ from .pressure import EquationOfState, PressureProjection
 from .scene import build_particles
 from .sph import lattice_mass
 from .state import ParticleState
+from .threads import ThreadTuner
 from .timestep import StepControl, Stepper, StepSettings
 
 
@@ -33,6 +34,11 @@ class Simulation:
     ----------
     scene : rheosph.scene.Scene
         Validated scene (``rheosph.load_scene``).
+    threads : "auto" or int
+        Numba threads of the steps: ``"auto"`` (default) times steps on all of Numba's
+        threads and on one and runs on the faster, again every 30 s of wall time
+        (``rheosph.threads.ThreadTuner``); a number fixes it (1 to ``NUMBA_NUM_THREADS``).
+        The results do not depend on it.
 
     Attributes
     ----------
@@ -48,8 +54,9 @@ class Simulation:
         One record per step.
     """
 
-    def __init__(self, scene):
+    def __init__(self, scene, threads="auto"):
         self.scene = scene
+        self.threads = ThreadTuner(threads)
         init = build_particles(scene)
         pc, mat, tc = scene.particles, scene.material, scene.time
         self.spacing = float(pc.spacing)
@@ -115,7 +122,9 @@ class Simulation:
         ``shear_rate=False`` lets a step whose physics does not need the shear rate (a
         Newtonian fluid with explicit viscosity) leave ``particles.gamma_dot`` as it was."""
         t0 = self.time
+        self.threads.before_step()
         st = self._stepper.step(self.particles, self._dt, self.step_count, self.time, shear_rate)
+        self.threads.after_step(st.wall_time)
         self.time = st.t
         self.step_count += 1
         self.stats.append(st)

@@ -83,6 +83,16 @@ def _steps_arg(text: str) -> int:
     return value
 
 
+def _threads_arg(text: str):
+    """argparse type for ``--threads``: ``auto`` or a count from 1 to NUMBA_NUM_THREADS."""
+    from rheosph.threads import parse_threads
+
+    try:
+        return parse_threads(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
 def add_parser(subparsers) -> argparse.ArgumentParser:
     """Register ``run`` on the CLI's subparsers."""
     p = subparsers.add_parser(
@@ -143,6 +153,11 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         "--max-steps", metavar="N", type=_steps_arg, default=None,
         help="stop after N steps (a smoke test; a checkpoint is written as at the end)")
     p.add_argument(
+        "--threads", metavar="N", type=_threads_arg, default="auto",
+        help="Numba threads of the steps: a count, or auto (default): the steps are timed on all "
+        "threads and on one, and run on the faster, timed again every 30 s of wall time (one "
+        "thread wins when another process keeps a core busy). The results do not depend on it")
+    p.add_argument(
         "--quiet", "-q", action="store_true", help="no progress bar and no summary"
     )
     p.set_defaults(func=cmd_run)
@@ -157,10 +172,10 @@ def _load_scene(source, overrides):
     return load_scene(source, overrides=overrides)
 
 
-def _make_simulation(scene):
+def _make_simulation(scene, threads="auto"):
     from rheosph.simulation import Simulation
 
-    return Simulation(scene)
+    return Simulation(scene, threads=threads)
 
 
 def _scene_source(text: str):
@@ -355,7 +370,7 @@ class _Run:
     def _build(self, scene, path, arrays, meta, dt_factor: float = 1.0) -> None:
         out = self.out_dir
         self.scene = scene
-        sim = _make_simulation(scene)
+        sim = _make_simulation(scene, getattr(self.args, "threads", "auto"))
         if path is not None:
             try:
                 sim.restore_state(arrays, dt_factor=dt_factor)
@@ -416,7 +431,9 @@ class _Run:
         if meta.get("rheosph_version") != rheosph_version():
             self.say(f"warning: the checkpoint was written by rheosph {meta.get('rheosph_version')}, this is "
                      f"{rheosph_version()}: the continuation may differ from an uninterrupted run")
-        saved, now = meta.get("numba_threads"), numba.get_num_threads()
+        # the pool size (it sets the blocks of the neighbour lists), not the threads of a step:
+        # those change no result (rheosph.threads)
+        saved, now = meta.get("numba_threads"), int(numba.config.NUMBA_NUM_THREADS)
         if saved is not None and int(saved) != now:
             self.say(f"warning: the checkpoint was written with {saved} Numba threads, this run has {now}: the "
                      "results will not be bit for bit those of an uninterrupted run (set NUMBA_NUM_THREADS)")
@@ -426,7 +443,7 @@ class _Run:
 
         return {
             "rheosph_version": rheosph_version(),
-            "numba_threads": numba.get_num_threads(),
+            "numba_threads": int(numba.config.NUMBA_NUM_THREADS),
             "scene": self.scene.model_dump(mode="json"),
             "scene_requested": self.requested.model_dump(mode="json"),
             "retries": self.retries,

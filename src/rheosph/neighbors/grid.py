@@ -501,7 +501,9 @@ def query(xq: np.ndarray, xs: np.ndarray, cells: CellIndex, grid: Grid, radius: 
                         int(capacity) // 2 + 1024 if forward else int(capacity), _WIDTH, _CHUNK)
     total = int(start[-1])
     if forward:
-        return NeighborList(*_mirror(start, buf[:total], max(numba.get_num_threads(), 1)))
+        # blocks by the size of the thread pool, not by the threads of this step: the lists do
+        # not change when rheosph.threads changes the count between steps
+        return NeighborList(*_mirror(start, buf[:total], max(int(numba.config.NUMBA_NUM_THREADS), 1)))
     idx = buf[:total]
     if buf.shape[0] > 1.25 * total + 1024:
         idx = idx.copy()  # a generous guess: do not keep its unused tail

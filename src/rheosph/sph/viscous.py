@@ -155,9 +155,25 @@ def laplacian_local_scale(x, rho, xb, ff_start, ff_idx, ff_f, fb_start, fb_idx, 
         out[i] = 3.0 / acc if acc > 0.0 else fallback
 
 
+@njit(**DEVICE)
+def transpose_stress_pair(xi0, xi1, xi2, i, mu_i, x, rho, mu, grad, j, m, ff_f, s, per):
+    """Fluid neighbour j's term V_j (T_j - T_i)_al gradW_ij,a [Pa/m] of ``transpose_stress_accel``
+    (before the division by rho_i), T_al = mu grad[3 a + l], for i at ``xi0, xi1, xi2``."""
+    dx, dy, dz = pair_offset(xi0, xi1, xi2, x, j, per)
+    f = m / rho[j] * ff_f[s]
+    mu_j = mu[j]
+    # (T_j - T_i)_al gradW_a with gradW = f (dx, dy, dz)
+    return (f * ((mu_j * grad[j, 0] - mu_i * grad[i, 0]) * dx + (mu_j * grad[j, 3] - mu_i * grad[i, 3]) * dy
+                 + (mu_j * grad[j, 6] - mu_i * grad[i, 6]) * dz),
+            f * ((mu_j * grad[j, 1] - mu_i * grad[i, 1]) * dx + (mu_j * grad[j, 4] - mu_i * grad[i, 4]) * dy
+                 + (mu_j * grad[j, 7] - mu_i * grad[i, 7]) * dz),
+            f * ((mu_j * grad[j, 2] - mu_i * grad[i, 2]) * dx + (mu_j * grad[j, 5] - mu_i * grad[i, 5]) * dy
+                 + (mu_j * grad[j, 8] - mu_i * grad[i, 8]) * dz))
+
+
 @njit(**PARALLEL)
 def laplacian_assemble(x, rho, mu, xb, ff_start, ff_idx, ff_f, fb_start, fb_idx, fb_f, m, psi_b, wall, h, period, dt,
-                       scale, face, weight, wall_coef, out):
+                       scale, face, weight, wall_coef, out, grad, stress, acc_t):
     """The implicit matrix A = I - dt L_mu of ``sph.laplacian_viscous_accel`` with static walls,
     stored for ``laplacian_apply``, and its Jacobi diagonal, from the same device functions
     (``sph.operators.morris_pair_weight``, ``morris_wall_weight``):
@@ -173,7 +189,9 @@ def laplacian_assemble(x, rho, mu, xb, ff_start, ff_idx, ff_f, fb_start, fb_idx,
     weights are symmetric (w_ij and w_ji come from the same arithmetic), so A stays symmetric
     in float32; their rounding (1e-7 relative) is far below any CG tolerance. Storing them makes
     each application of A a gather of v_j and one weight per pair instead of the weight's six
-    loads and its arithmetic."""
+    loads and its arithmetic. With ``stress``, the same sweep also writes the deferred
+    (grad v)^T acceleration of ``transpose_stress_accel`` from ``grad`` (N, 9) into ``acc_t``
+    (N, 3) [m/s^2]: one traversal of the pairs instead of two."""
     per = (period[0], period[1], period[2])
     eps2 = MORRIS_EPS * h * h
     for i in prange(x.shape[0]):
@@ -184,11 +202,24 @@ def laplacian_assemble(x, rho, mu, xb, ff_start, ff_idx, ff_f, fb_start, fb_idx,
         rho_i = rho[i]
         s_i = scale[i]
         acc = 0.0
+        tx = 0.0
+        ty = 0.0
+        tz = 0.0
         for s in range(np.uint64(ff_start[i]), np.uint64(ff_start[i + 1])):
-            w = morris_pair_weight(xi0, xi1, xi2, s_i, mu_i, rho_i, x, scale, mu, rho, np.uint64(ff_idx[s]), m,
-                                   ff_f, s, per, eps2)
+            j = np.uint64(ff_idx[s])
+            w = morris_pair_weight(xi0, xi1, xi2, s_i, mu_i, rho_i, x, scale, mu, rho, j, m, ff_f, s, per, eps2)
             weight[s] = w
             acc += w
+            if stress:
+                ux, uy, uz = transpose_stress_pair(xi0, xi1, xi2, i, mu_i, x, rho, mu, grad, j, m, ff_f, s, per)
+                tx += ux
+                ty += uy
+                tz += uz
+        if stress:
+            inv = 1.0 / rho_i
+            acc_t[i, 0] = tx * inv
+            acc_t[i, 1] = ty * inv
+            acc_t[i, 2] = tz * inv
         wb = 0.0  # sum_b w_ib beta_ib
         wn = 0.0  # sum_b w_ib (beta_ib - 1)
         nx = 0.0
@@ -212,6 +243,27 @@ def laplacian_assemble(x, rho, mu, xb, ff_start, ff_idx, ff_f, fb_start, fb_idx,
         out[i, 2] = 1.0 - dt * (acc + wb - wn * nz * nz)
 
 
+@njit(**DEVICE)
+def _apply_row(u, i, ff_start, ff_idx, weight, wall_coef, dt):
+    """Row i of A u (``laplacian_apply``)."""
+    ui0 = u[i, 0]
+    ui1 = u[i, 1]
+    ui2 = u[i, 2]
+    ax = 0.0
+    ay = 0.0
+    az = 0.0
+    for s in range(np.uint64(ff_start[i]), np.uint64(ff_start[i + 1])):
+        j = np.uint64(ff_idx[s])
+        w = np.float64(weight[s])
+        ax += w * (ui0 - u[j, 0])
+        ay += w * (ui1 - u[j, 1])
+        az += w * (ui2 - u[j, 2])
+    wb = wall_coef[i, 0]
+    wn = wall_coef[i, 1] * (ui0 * wall_coef[i, 2] + ui1 * wall_coef[i, 3] + ui2 * wall_coef[i, 4])
+    return (ui0 - dt * (ax + wb * ui0 - wn * wall_coef[i, 2]), ui1 - dt * (ay + wb * ui1 - wn * wall_coef[i, 3]),
+            ui2 - dt * (az + wb * ui2 - wn * wall_coef[i, 4]))
+
+
 @njit(**PARALLEL)
 def laplacian_apply(u, ff_start, ff_idx, weight, wall_coef, dt, out):
     """A u = u - dt L_mu u [m/s] into ``out`` (N, 3) from the matrix that ``laplacian_assemble``
@@ -219,23 +271,16 @@ def laplacian_apply(u, ff_start, ff_idx, weight, wall_coef, dt, out):
     the same operator as ``sph.laplacian_viscous_accel`` with static walls, at a gather of u_j
     and one float32 weight per pair."""
     for i in prange(u.shape[0]):
-        ui0 = u[i, 0]
-        ui1 = u[i, 1]
-        ui2 = u[i, 2]
-        ax = 0.0
-        ay = 0.0
-        az = 0.0
-        for s in range(np.uint64(ff_start[i]), np.uint64(ff_start[i + 1])):
-            j = np.uint64(ff_idx[s])
-            w = np.float64(weight[s])
-            ax += w * (ui0 - u[j, 0])
-            ay += w * (ui1 - u[j, 1])
-            az += w * (ui2 - u[j, 2])
-        wb = wall_coef[i, 0]
-        wn = wall_coef[i, 1] * (ui0 * wall_coef[i, 2] + ui1 * wall_coef[i, 3] + ui2 * wall_coef[i, 4])
-        out[i, 0] = ui0 - dt * (ax + wb * ui0 - wn * wall_coef[i, 2])
-        out[i, 1] = ui1 - dt * (ay + wb * ui1 - wn * wall_coef[i, 3])
-        out[i, 2] = ui2 - dt * (az + wb * ui2 - wn * wall_coef[i, 4])
+        out[i, 0], out[i, 1], out[i, 2] = _apply_row(u, i, ff_start, ff_idx, weight, wall_coef, dt)
+
+
+@njit(**PARALLEL)
+def laplacian_apply_two(u, v, ff_start, ff_idx, weight, wall_coef, dt, out_u, out_v):
+    """A u into ``out_u`` and A v into ``out_v`` (``laplacian_apply``) in one sweep: the second
+    row finds the pair list and the weights in the cache."""
+    for i in prange(u.shape[0]):
+        out_u[i, 0], out_u[i, 1], out_u[i, 2] = _apply_row(u, i, ff_start, ff_idx, weight, wall_coef, dt)
+        out_v[i, 0], out_v[i, 1], out_v[i, 2] = _apply_row(v, i, ff_start, ff_idx, weight, wall_coef, dt)
 
 
 @njit(**PARALLEL)
@@ -263,17 +308,11 @@ def transpose_stress_accel(x, rho, mu, grad, ff_start, ff_idx, ff_f, m, period, 
         ay = 0.0
         az = 0.0
         for s in range(np.uint64(ff_start[i]), np.uint64(ff_start[i + 1])):
-            j = np.uint64(ff_idx[s])
-            dx, dy, dz = pair_offset(xi0, xi1, xi2, x, j, per)
-            f = m / rho[j] * ff_f[s]
-            mu_j = mu[j]
-            # (T_j - T_i)_al gradW_a with gradW = f (dx, dy, dz) and T_al = mu grad[3 a + l]
-            ax += f * ((mu_j * grad[j, 0] - mu_i * grad[i, 0]) * dx + (mu_j * grad[j, 3] - mu_i * grad[i, 3]) * dy
-                       + (mu_j * grad[j, 6] - mu_i * grad[i, 6]) * dz)
-            ay += f * ((mu_j * grad[j, 1] - mu_i * grad[i, 1]) * dx + (mu_j * grad[j, 4] - mu_i * grad[i, 4]) * dy
-                       + (mu_j * grad[j, 7] - mu_i * grad[i, 7]) * dz)
-            az += f * ((mu_j * grad[j, 2] - mu_i * grad[i, 2]) * dx + (mu_j * grad[j, 5] - mu_i * grad[i, 5]) * dy
-                       + (mu_j * grad[j, 8] - mu_i * grad[i, 8]) * dz)
+            tx, ty, tz = transpose_stress_pair(xi0, xi1, xi2, i, mu_i, x, rho, mu, grad, np.uint64(ff_idx[s]), m, ff_f,
+                                               s, per)
+            ax += tx
+            ay += ty
+            az += tz
         inv = 1.0 / rho[i]
         out[i, 0] = ax * inv
         out[i, 1] = ay * inv

@@ -176,8 +176,9 @@ def run_case(job: dict[str, Any]) -> dict[str, Any]:
                       numba_threads=threads, started_utc=_now(), started_epoch=time.time(), pid=os.getpid())
         write_record(case_dir, record)
         _announce("start", job["name"])
+        # the sweep's thread budget, fixed: ``--threads auto`` would time the whole pool
         argv = ["run", str(job["scene"]), "--out", str(case_dir), "--checkpoint-every",
-                repr(float(job["checkpoint_every"]))]
+                repr(float(job["checkpoint_every"])), "--threads", str(threads)]
         for o in job["overrides"]:
             argv += ["--set", o]
         if job.get("until") is not None:

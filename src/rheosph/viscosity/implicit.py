@@ -12,7 +12,7 @@ acceleration is split as div(sigma) = div(mu grad v) + div(mu grad v^T):
   present arrangement, ``sph.viscous.laplacian_local_scale``), implicit;
 * div(mu grad v^T) (``viscosity.operator = "stress"``, the default): from the previous
   step's corrected velocity gradient, on the right-hand side (deferred;
-  ``sph.viscous.transpose_stress_accel``).
+  ``sph.viscous.transpose_stress_accel``, computed in the sweep that stores the matrix).
 
 For the new velocity u the system
 
@@ -48,8 +48,8 @@ import numpy as np
 
 from ..linalg import conjugate_gradient, residual
 from ..sph import laplacian_viscous_accel, morris_lattice_scale, strain_rate
-from ..sph.viscous import (corrected_shear_rate, laplacian_apply, laplacian_assemble, laplacian_local_scale,
-                            transpose_stress_accel)
+from ..sph.viscous import (corrected_shear_rate, laplacian_apply, laplacian_apply_two, laplacian_assemble,
+                           laplacian_local_scale)
 from .explicit import wall_face
 
 
@@ -96,6 +96,7 @@ class ImplicitViscosity:
         self._n = -1
         self._weight = np.zeros(0, dtype=np.float32)  # the stored pair weights of A (``_assemble``)
         self._dt = 0.0
+        self._no_grad = np.zeros((0, 9))
 
     #: the solve is implicit: no viscous limit on the step (``time_step_limit``)
     implicit = True
@@ -130,6 +131,7 @@ class ImplicitViscosity:
             self._r = np.zeros((n, 3))
             self._p = np.zeros((n, 3))
             self._au = np.zeros((n, 3))
+            self._au2 = np.zeros((n, 3))
             self._wall_coef = np.zeros((n, 5))
             self._n = n
 
@@ -151,14 +153,17 @@ class ImplicitViscosity:
                                 d.psi_b, self.wall, d.h, d.period, self._acc, self._scale, self.wall_face)
         return self._acc
 
-    def _assemble(self, d, rho, mu, dt):
+    def _assemble(self, d, rho, mu, dt, grad=None):
         """A = I - dt L_mu (static walls) stored for ``_operator``, and diag(A), CG's
-        preconditioner, into ``self._diag`` (``sph.viscous.laplacian_assemble``)."""
+        preconditioner, into ``self._diag`` (``sph.viscous.laplacian_assemble``); with the last
+        step's velocity gradient ``grad`` (N, 9), in the same sweep the deferred (grad v)^T
+        acceleration into ``self._acc_t``."""
         npairs = d.ff_idx.shape[0]
         if self._weight.shape[0] < npairs:
             self._weight = np.zeros(int(1.25 * npairs) + 16, dtype=np.float32)
         laplacian_assemble(d.x, rho, mu, d.xb, *d.fluid_factor_lists, d.m, d.psi_b, self.wall, d.h, d.period, dt,
-                           self._scale, self.wall_face, self._weight, self._wall_coef, self._diag)
+                           self._scale, self.wall_face, self._weight, self._wall_coef, self._diag,
+                           self._no_grad if grad is None else grad, grad is not None, self._acc_t)
 
     def _operator(self, d, u):
         """A u = u - dt a_mu(u) into ``self._au`` (the matrix of the solve, as ``_assemble`` stored
@@ -214,30 +219,37 @@ class ImplicitViscosity:
                     self._strain(d, u, rho, grad_v)
             if not np.any(mu):
                 break
+            self._dt = dt
+            self._assemble(d, rho, mu, dt, grad_v if stress else None)
             b[:] = self._v0
             if stress:
                 # the (grad v)^T part, deferred: from the last gradient, on the right-hand side
-                transpose_stress_accel(d.x, rho, mu, grad_v, d.ff_start, d.ff_idx, d.ff_f, d.m, d.period,
-                                       self._acc_t)
                 b += dt * self._acc_t
             if moving:
                 # moving walls: a_mu(u) = L u + c with c = a_mu(0) at the walls' velocity
                 b += dt * self._wall_drive(d, rho, mu)
-            self._dt = dt
-            self._assemble(d, rho, mu, dt)
             # the scale of the stopping rule: the residual of u = b, |dt a_mu(b)| (+ the deferred part)
-            rr0 = residual(b, b, self._operator(d, b), r)
+            warm = k == 0 and self.warm_start and a_visc is not None and a_visc.shape[0] == n
+            if k == 0:
+                u[:] = b
+                if warm:
+                    u += dt * a_visc  # the warm start v** + dt a_visc
+            rr = None
+            if warm:
+                # A b (the scale) and A u (the start's residual) in one sweep
+                laplacian_apply_two(b, u, d.ff_start, d.ff_idx, self._weight, self._wall_coef, dt, self._au,
+                                    self._au2)
+                rr0 = residual(b, b, self._au, r)
+                if rr0 != 0.0:
+                    rr = residual(b, u, self._au2, r)
+            else:
+                rr0 = residual(b, b, self._operator(d, b), r)
+                if k == 0:
+                    rr = rr0  # u = b: r holds the start's residual already
             if rr0 == 0.0:
                 if k == 0:
                     u[:] = b
                 break
-            rr = None
-            if k == 0:
-                u[:] = b
-                if self.warm_start and a_visc is not None and a_visc.shape[0] == n:
-                    u += dt * a_visc
-                else:
-                    rr = rr0  # r holds the start's residual already
             res = conjugate_gradient(lambda y: self._operator(d, y), b, u, lambda: self._diag, math.sqrt(rr0),
                                      self.tolerance, self.max_iterations, r, p, rr)
             it, rel = res.iterations, res.relative
