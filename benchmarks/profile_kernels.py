@@ -53,7 +53,8 @@ def main(argv=None) -> int:
     overrides = list(spec["overrides"]) + [
         "time.mode=fixed", f"time.dt={spec['dt']!r}", "time.end=1000", "pressure.eta=0.001",
         "pressure.min_iterations=2", "pressure.divergence_min_iterations=1"]
-    sim = Simulation(load_scene(spec["rheosph"], overrides=overrides))
+    # every thread of the pool, fixed: the tuner's trials (threads = "auto") would mix counts
+    sim = Simulation(load_scene(spec["rheosph"], overrides=overrides), threads=numba.config.NUMBA_NUM_THREADS)
     for _ in range(args.warmup):
         sim.step()
     acc, cnt = collections.defaultdict(float), collections.Counter()

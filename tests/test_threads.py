@@ -48,12 +48,13 @@ def test_auto_picks_the_faster_count_and_tries_again_when_steps_slow_down():
     tuner = ThreadTuner("auto", trial_steps=3, interval=1e9, slower=1.5, skip=2)
     load = {"busy": False}
     clock = _Clock(tuner, lambda n: (0.02 if n == 1 else 0.05) if load["busy"] else (0.02 if n == 1 else 0.01))
-    clock.steps(2 + 8)  # the skipped steps, then one trial: (1 + 3) steps on each count
+    clock.steps(2 + 3 + 4)  # the skipped steps, 3 timed on all threads, then 1 + 3 on one
     assert len(tuner.choices) == 1 and tuner.choices[0][1] == MANY
+    assert tuner.choices[0][2] == {MANY: 0.01, 1: 0.02}
     clock.steps(20)
     assert len(tuner.choices) == 1 and tuner.current == MANY  # no trial while nothing changes
     load["busy"] = True  # another process takes a core: the steps on all threads get 5x slower
-    clock.steps(3 + 8)
+    clock.steps(3 + 4)
     assert len(tuner.choices) == 2 and tuner.choices[1][1] == 1
     assert tuner.current == 1
 

@@ -10,9 +10,10 @@ entries (rheosph's implicit viscosity: A = I - dt L_mu, see ``rheosph.viscosity.
 import math
 from dataclasses import dataclass
 
-from numba import njit
+import numpy as np
+from numba import njit, prange
 
-from ._numba import SERIAL
+from ._numba import DEVICE, PARALLEL, SERIAL
 
 __all__ = ["CGResult", "conjugate_gradient", "residual"]
 
@@ -24,20 +25,41 @@ def _flat(a):
     return a.reshape(-1)
 
 
-# The vector kernels are serial loops over flat views: they move a few bytes per entry,
-# so a second core adds little, and waking the second thread for a parallel loop cost more
-# than the loop itself (about 0.1 ms with OMP_WAIT_POLICY=PASSIVE against 7-15 us for a
-# serial pass over 13,671 x 3 entries, measured); the flat loop also vectorises where the
-# (i, c) double loop did not (a dot product 7 us against 50 us).
+#: the flat vectors are cut into this many blocks, whatever the thread count: each block's
+#: partial sums are added in block order, so a dot product does not change with the threads
+BLOCKS = 64
+
+
+@njit(**DEVICE)
+def _block(n, t):
+    """(first, end) of block t of ``BLOCKS`` over n entries."""
+    return (n * t) // BLOCKS, (n * (t + 1)) // BLOCKS
+
+
+# The vector kernels loop over flat views (a flat loop vectorises where the (i, c) double
+# loop did not: a dot product over 13,671 x 3 entries took 7 us against 50 us, measured),
+# in BLOCKS blocks run in parallel, the partial sums kept per block and added serially.
+
+@njit(**PARALLEL)
+def _residual(b, ax, r):
+    part = np.zeros(BLOCKS)
+    for t in prange(BLOCKS):
+        lo, hi = _block(r.shape[0], t)
+        acc = 0.0
+        for k in range(lo, hi):
+            rk = b[k] - ax[k]
+            r[k] = rk
+            acc += rk * rk
+        part[t] = acc
+    return _sum(part)
+
 
 @njit(**SERIAL)
-def _residual(b, ax, r):
-    rr = 0.0
-    for k in range(r.shape[0]):
-        rk = b[k] - ax[k]
-        r[k] = rk
-        rr += rk * rk
-    return rr
+def _sum(part):
+    total = 0.0
+    for t in range(part.shape[0]):
+        total += part[t]
+    return total
 
 
 def residual(b, x, ax, r):
@@ -46,44 +68,61 @@ def residual(b, x, ax, r):
     return _residual(_flat(b), _flat(ax), _flat(r))
 
 
-@njit(**SERIAL)
-def _precondition(r, diag, p):
-    """p = r / diag; returns r . p."""
-    rz = 0.0
-    for k in range(r.shape[0]):
-        z = r[k] / diag[k]
-        p[k] = z
-        rz += r[k] * z
-    return rz
+@njit(**PARALLEL)
+def _precondition(r, diag, inv, p):
+    """inv = 1 / diag, p = r inv; returns r . p."""
+    part = np.zeros(BLOCKS)
+    for t in prange(BLOCKS):
+        lo, hi = _block(r.shape[0], t)
+        acc = 0.0
+        for k in range(lo, hi):
+            d = 1.0 / diag[k]
+            inv[k] = d
+            z = r[k] * d
+            p[k] = z
+            acc += r[k] * z
+        part[t] = acc
+    return _sum(part)
 
 
-@njit(**SERIAL)
+@njit(**PARALLEL)
 def _dot(p, ap):
-    total = 0.0
-    for k in range(p.shape[0]):
-        total += p[k] * ap[k]
-    return total
+    part = np.zeros(BLOCKS)
+    for t in prange(BLOCKS):
+        lo, hi = _block(p.shape[0], t)
+        acc = 0.0
+        for k in range(lo, hi):
+            acc += p[k] * ap[k]
+        part[t] = acc
+    return _sum(part)
 
 
-@njit(**SERIAL)
-def _advance(x, r, p, ap, diag, step):
-    """x += step p, r -= step A p; returns (r . z, r . r) with z = r / diag."""
-    rz = 0.0
-    rr = 0.0
-    for k in range(x.shape[0]):
-        x[k] += step * p[k]
-        rk = r[k] - step * ap[k]
-        r[k] = rk
-        rz += rk * rk / diag[k]
-        rr += rk * rk
-    return rz, rr
+@njit(**PARALLEL)
+def _advance(x, r, p, ap, inv, step):
+    """x += step p, r -= step A p; returns (r . z, r . r) with z = r inv (inv = 1 / diag)."""
+    part = np.zeros((BLOCKS, 2))
+    for t in prange(BLOCKS):
+        lo, hi = _block(x.shape[0], t)
+        rz = 0.0
+        rr = 0.0
+        for k in range(lo, hi):
+            x[k] += step * p[k]
+            rk = r[k] - step * ap[k]
+            r[k] = rk
+            rz += rk * rk * inv[k]
+            rr += rk * rk
+        part[t, 0] = rz
+        part[t, 1] = rr
+    return _sum(part[:, 0]), _sum(part[:, 1])
 
 
-@njit(**SERIAL)
-def _direction(p, r, diag, beta):
-    """p = r / diag + beta p."""
-    for k in range(p.shape[0]):
-        p[k] = r[k] / diag[k] + beta * p[k]
+@njit(**PARALLEL)
+def _direction(p, r, inv, beta):
+    """p = r inv + beta p."""
+    for t in prange(BLOCKS):
+        lo, hi = _block(p.shape[0], t)
+        for k in range(lo, hi):
+            p[k] = r[k] * inv[k] + beta * p[k]
 
 
 @dataclass(frozen=True)
@@ -124,15 +163,15 @@ def conjugate_gradient(apply, b, x, diagonal, scale: float, tolerance: float, ma
     if rel <= tolerance:
         return CGResult(0, rel)
     xf, rf, pf = _flat(x), _flat(r), _flat(p)
-    diag = _flat(diagonal())
-    rz = _precondition(rf, diag, pf)
+    inv = np.empty_like(rf)  # 1 / diag(A): multiplications in the loop below, not divisions
+    rz = _precondition(rf, _flat(diagonal()), inv, pf)
     while rel > tolerance and it < max_iterations:
         ap = _flat(apply(p))
         pap = _dot(pf, ap)
         if pap <= 0.0:
             break
-        rz_new, rr = _advance(xf, rf, pf, ap, diag, rz / pap)
-        _direction(pf, rf, diag, rz_new / rz)
+        rz_new, rr = _advance(xf, rf, pf, ap, inv, rz / pap)
+        _direction(pf, rf, inv, rz_new / rz)
         rz = rz_new
         it += 1
         rel = math.sqrt(rr) / scale

@@ -4,9 +4,10 @@ A step runs a few dozen parallel loops of a millisecond or less. On an idle mach
 core helps; when another process holds a core, a thread that shares it stalls every loop,
 and one thread is faster. No fixed setting is right on both (docs/performance.md, "Threads
 when the machine is busy"), so by default (``threads = "auto"``) a :class:`ThreadTuner`
-times a few steps on all of Numba's threads and a few on one, runs on the faster, and
-times both again every ``interval`` seconds of wall time, or sooner when the steps get
-markedly slower than at the last choice (the load changed).
+compares the last few steps on the current count with a few on the other (all of Numba's
+threads, or one), runs on the faster, and compares again every ``interval`` seconds of
+wall time, or sooner when the steps get markedly slower than at the last choice (the load
+changed).
 
 The thread count changes no result: every parallel loop of the step writes each particle's
 value from one thread, in a fixed order, and the sums across particles are serial loops
@@ -53,8 +54,8 @@ class ThreadTuner:
     threads : "auto" or int
         ``"auto"``: tune; a number: always that many threads.
     trial_steps : int
-        Steps timed on each count per trial (after one step that is not timed, the first on
-        a new count).
+        Steps timed on each count per trial: the last ones on the current count, then as many
+        on the other (after one step there that is not timed: the first on a new count).
     interval : float
         Wall seconds between trials [s]; at least 20 times the trial's own cost.
     slower : float
@@ -74,9 +75,9 @@ class ThreadTuner:
         self._skip = int(skip)
         self.current = self.most if self.mode == "auto" else int(self.mode)
         self.choices = []  #: (step index, chosen count, {count: median step wall time [s]}) per trial
-        self._plan = []  # counts of the trial's steps still to run, None for an untimed step
-        self._times = {}
-        self._recent = []
+        self._plan = []  # (count, timed) of the trial's steps still to run
+        self._trial = None  # during a trial: {count: step wall times [s]}
+        self._recent = []  # wall times of the last steps on the current count
         self._chosen_time = None
         self._since = 0.0  # wall seconds since the last choice
         self._trial_cost = 0.0
@@ -92,10 +93,12 @@ class ThreadTuner:
         """Set Numba's thread count for the coming step; returns it."""
         self._timed = None
         if self.tuning and self._steps >= self._skip:
-            if not self._plan and self._due():
-                # on each count: one step that settles the threads, then the timed ones
-                self._plan = [(n, timed) for n in (self.most, 1) for timed in [False] + [True] * self.trial_steps]
-                self._times = {self.most: [], 1: []}
+            if not self._plan and len(self._recent) == self.trial_steps and self._due():
+                # the current count is timed by the steps just made; the other gets one step
+                # that settles its threads, then as many timed steps
+                other = 1 if self.current != 1 else self.most
+                self._trial = {self.current: list(self._recent), other: []}
+                self._plan = [(other, False)] + [(other, True)] * self.trial_steps
                 self._trial_cost = 0.0
             if self._plan:
                 self.current, timed = self._plan.pop(0)
@@ -108,10 +111,10 @@ class ThreadTuner:
         self._steps += 1
         if not self.tuning or self._steps <= self._skip:
             return
-        if self._times:  # in a trial
+        if self._trial is not None:
             self._trial_cost += wall_time
             if self._timed is not None:
-                self._times[self._timed].append(wall_time)
+                self._trial[self._timed].append(wall_time)
             if not self._plan:
                 self._choose()
             return
@@ -123,15 +126,14 @@ class ThreadTuner:
             return True
         if self._since >= max(self.interval, 20.0 * self._trial_cost):
             return True
-        return (len(self._recent) == self.trial_steps
-                and statistics.median(self._recent) > self.slower * self._chosen_time)
+        return statistics.median(self._recent) > self.slower * self._chosen_time
 
     def _choose(self) -> None:
-        med = {n: statistics.median(t) for n, t in self._times.items() if t}
+        med = {n: statistics.median(t) for n, t in sorted(self._trial.items(), reverse=True)}
         best = min(med, key=med.get)
         self.current = best
         self._chosen_time = med[best]
         self.choices.append((self._steps, best, med))
-        self._times = {}
+        self._trial = None
         self._recent = []
         self._since = 0.0
