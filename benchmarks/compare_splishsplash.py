@@ -13,9 +13,9 @@ Configurations. SPlisHSPlasH runs in every configuration a user could pick for a
 boundary handling by Akinci et al. 2012 particles (``boundaryHandlingMethod`` 0) or
 Bender et al. 2019 volume maps (2); 1 thread or every core (``OMP_NUM_THREADS``); on more
 than one thread with OpenMP's default wait policy and with ``OMP_WAIT_POLICY=PASSIVE``.
-rheosph runs at its default (``threads = "auto"``: all cores or one, whichever its own
-timing of the first steps finds faster, ``rheosph.threads``) and on 1 thread
-(``NUMBA_NUM_THREADS=1``). Each run is a
+rheosph runs on every core (``Simulation(threads=N)`` with N the pool: what its default,
+``threads = "auto"``, settles on when the machine is idle, without the trial steps of
+``rheosph.threads``) and on 1 thread (``NUMBA_NUM_THREADS=1``). Each run is a
 fresh process; a round runs every configuration once, rheosph's interleaved with
 SPlisHSPlasH's, the next round in the reverse order, ``--repeats`` rounds, and the table
 gives the medians. The ratio is rheosph's particle-steps per second (default threads; and
@@ -175,7 +175,9 @@ def rheosph_child(spec: dict, until: float, eta: float, viscosity_tolerance, div
     if viscosity_tolerance is not None:
         overrides.append(f"viscosity.tolerance={viscosity_tolerance!r}")
     scene = load_scene(spec["rheosph"], overrides=overrides)
-    sim = Simulation(scene)
+    # every thread of the pool, fixed, as each SPlisHSPlasH configuration is: the count that
+    # threads = "auto" settles on when the machine is idle, without its trial steps
+    sim = Simulation(scene, threads=numba.config.NUMBA_NUM_THREADS)
     t0 = time.perf_counter()
     sim.step()
     t1 = time.perf_counter()
@@ -190,8 +192,6 @@ def rheosph_child(spec: dict, until: float, eta: float, viscosity_tolerance, div
         "n_boundary": sim.boundary.n,
         "n_steps": len(sim.stats),
         "threads": numba.config.NUMBA_NUM_THREADS,
-        # rheosph.threads.ThreadTuner's trials: (step, threads chosen, median step seconds per count)
-        "thread_choices": [(k, n, {str(c): t for c, t in med.items()}) for k, n, med in sim.threads.choices],
         "viscosity_tolerance": scene.viscosity.tolerance,
         "first_step_s": t1 - t0,
         "ms_per_step": 1e3 * (t2 - t1) / len(st),
@@ -269,7 +269,6 @@ def summarise(runs: list) -> dict:
         "peak_rss_mb": rss / 2**20, "bytes_per_particle": rss / n,
         "phase_ms": {k: statistics.median(r["phase_ms"].get(k, 0.0) for r in runs) for k in runs[0]["phase_ms"]},
         "final": runs[-1].get("final"),
-        "thread_choices": [r.get("thread_choices") for r in runs if r.get("thread_choices")],
     }
 
 
@@ -298,12 +297,6 @@ def print_table(rows: list, splash_names: list) -> None:
             print(f"  {r['scene']:<15} {code:<20} {_f(c['pressure_iterations'], '.2f')} / "
                   f"{_f(c['divergence_iterations'], '.2f')} / {_f(c['viscosity_iterations'], '.2f')}, "
                   f"{c['peak_rss_mb']:.0f} MB")
-    print()
-    print("rheosph's thread choices per run (threads = auto: step, count chosen, median step ms on all / 1):")
-    for r in rows:
-        for runs in r["codes"]["rheosph"].get("thread_choices", []):
-            print(f"  {r['scene']:<15} " + "; ".join(
-                f"step {k}: {n}t ({' / '.join(f'{1e3 * t:.1f}' for t in med.values())})" for k, n, med in runs))
     print()
     print("Per-phase medians [ms per step] (rheosph: its StepStats timings; SPlisHSPlasH: its log's timers):")
     for r in rows:

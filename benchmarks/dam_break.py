@@ -32,8 +32,12 @@ def child(n_target: int, steps: int, skip: int, dt_per_spacing: float | None = N
     if dt_per_spacing is not None:
         overrides += ["time.mode=fixed", f"time.dt={round(dt_per_spacing * spacing, 9)!r}"]
     scene = load_scene("default", overrides=overrides)
+    import numba
+
     t0 = time.perf_counter()
-    sim = Simulation(scene)
+    # the steady cost on every thread of the pool: the tuner's trials (threads = "auto")
+    # would put steps on one thread into the timed ones
+    sim = Simulation(scene, threads=numba.config.NUMBA_NUM_THREADS)
     t_init = time.perf_counter() - t0
     t0 = time.perf_counter()
     sim.step()
