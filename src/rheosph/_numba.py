@@ -23,6 +23,11 @@ FASTMATH = frozenset({"nsz", "arcp", "contract", "afn", "reassoc"})
 
 #: options for serial device functions (inlined into the parallel drivers)
 DEVICE = dict(cache=True, fastmath=set(FASTMATH), inline="always")
+#: device functions left to LLVM to inline or call: the neighbour search's cell scans.
+#: Numba's own inlining of them into every variant of the search made the set-up of the
+#: default scene compile in 23.5 s instead of 10.4 s on a fresh cache, and the search was
+#: no faster (neighbour phase of the paper's column 4.5-4.6 ms a step either way, 1 thread)
+CALLED = dict(cache=True, fastmath=set(FASTMATH))
 #: options for serial njit routines
 SERIAL = dict(cache=True, fastmath=set(FASTMATH))
 #: options for parallel drivers

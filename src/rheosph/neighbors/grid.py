@@ -26,7 +26,7 @@ import numpy as np
 import numba
 from numba import njit, prange
 
-from .._numba import DEVICE, PARALLEL, SERIAL
+from .._numba import CALLED, PARALLEL, SERIAL
 
 
 @dataclass(frozen=True)
@@ -138,7 +138,7 @@ def _bounds(x):
     return np.array([lo0, lo1, lo2]), np.array([hi0, hi1, hi2])
 
 
-@njit(**DEVICE)
+@njit(**CALLED)
 def _cell_coord(xa, lo, cell, dim):
     """Cell coordinate of ``xa`` along one axis, clamped into [0, dim - 1]: NaN to 0, +inf to
     dim - 1. The float is clamped before it becomes an integer: ``math.floor`` returns one,
@@ -154,7 +154,7 @@ def _cell_coord(xa, lo, cell, dim):
     return int(q)
 
 
-@njit(**DEVICE)
+@njit(**CALLED)
 def _cell_of(x, i, lo, cell, dims):
     """Cell coordinates (cx, cy, cz) of point i of x, clamped into the grid."""
     return (_cell_coord(x[i, 0], lo[0], cell[0], dims[0]), _cell_coord(x[i, 1], lo[1], cell[1], dims[1]),
@@ -201,7 +201,7 @@ def bin_points(x: np.ndarray, grid: Grid) -> CellIndex:
     return CellIndex(start, order, _gather_rows(x, order))
 
 
-@njit(**DEVICE)
+@njit(**CALLED)
 def _wrap_cell(c, dim, periodic):
     """Cell coordinate along one axis after wrapping; -1 if outside a bounded axis."""
     if c < 0:
@@ -211,7 +211,7 @@ def _wrap_cell(c, dim, periodic):
     return c
 
 
-@njit(**DEVICE)
+@njit(**CALLED)
 def _scan(i, xq, xs_sorted, start, lo, cell, dims, period, r2max, out, pos, cap):
     """Visit the 27 cells around query i; count its neighbours and write the first ``cap``
     of them to ``out[pos:]`` as slots of the cell-sorted sources (the cell order maps them
@@ -270,7 +270,7 @@ def _scan(i, xq, xs_sorted, start, lo, cell, dims, period, r2max, out, pos, cap)
     return cnt
 
 
-@njit(**DEVICE)
+@njit(**CALLED)
 def _scan_run(qx, qy, qz, xs_sorted, s0, s1, r2max, out, pos, cnt, cap):
     """The candidate loop over the cell-sorted slots [s0, s1) for the query at (qx, qy, qz):
     writes every candidate to the next free slot of ``out[pos:pos + cap]`` and advances
@@ -287,7 +287,7 @@ def _scan_run(qx, qy, qz, xs_sorted, s0, s1, r2max, out, pos, cnt, cap):
     return cnt
 
 
-@njit(**DEVICE)
+@njit(**CALLED)
 def _scan_bounded(i, xq, xs_sorted, start, lo, cell, dims, r2max, out, pos, cap):
     """``_scan`` for a grid without periodic axes: the 3 x 3 columns around the query's cell
     clipped to the grid, each one run of 3 cells; no wrap tests in the candidate loop
@@ -304,7 +304,7 @@ def _scan_bounded(i, xq, xs_sorted, start, lo, cell, dims, r2max, out, pos, cap)
     return cnt
 
 
-@njit(**DEVICE)
+@njit(**CALLED)
 def _scan_forward(i, own, xq, xs_sorted, start, dims, r2max, out, pos, cap):
     """Half of ``_scan_bounded`` for a query that is source ``order[own] = i`` itself: the
     slots after its own in its column's run, and the runs of the columns after its own in
@@ -337,7 +337,7 @@ def _scan_forward(i, own, xq, xs_sorted, start, dims, r2max, out, pos, cap):
     return cnt
 
 
-@njit(**DEVICE)
+@njit(**CALLED)
 def _scan_row(i, own, forward, xq, xs_sorted, start, lo, cell, dims, period, periodic, r2max, out, pos, cap):
     """``_scan_forward`` for a half search, else ``_scan`` on a grid with a periodic axis and
     ``_scan_bounded`` on one without."""
