@@ -33,9 +33,10 @@ FLUID_FIELDS = (
     FieldSpec("gamma_dot", 1, "1/s", "shear_rate", "shear rate sqrt(gamma:gamma) of the last step that "
               "computed it (every step, except a Newtonian explicit step nobody reads: Simulation.run)"),
     FieldSpec("grad_v", 9, "1/s", None, "velocity gradient d v_c / d x_d (row c) of the last implicit viscous "
-              "solve's result, renormalised; the next step's (grad v)^T stress"),
+              "solve's result, renormalised; the next step's (grad v)^T stress (no rows unless the "
+              "viscosity solver carries it: ImplicitViscosity.attach)"),
     FieldSpec("a_visc", 3, "m/s^2", None, "viscous acceleration of the last implicit solve; the next solve's "
-              "warm start"),
+              "warm start (no rows unless the viscosity solver carries it)"),
 )
 
 
@@ -61,8 +62,10 @@ class ParticleState:
         self.p = np.zeros(n)
         self.mu = np.zeros(n)
         self.gamma_dot = np.zeros(n)
-        self.grad_v = np.zeros((n, 9))
-        self.a_visc = np.zeros((n, 3))
+        # carried by the implicit viscosity only, which sizes them (ImplicitViscosity.attach):
+        # 96 bytes a particle that the explicit path would keep for nothing
+        self.grad_v = np.zeros((0, 9))
+        self.a_visc = np.zeros((0, 3))
         self._attached = []  # (owner, attribute): solver arrays that follow a re-sort
 
     def attach(self, owner, name: str) -> None:
@@ -77,9 +80,11 @@ class ParticleState:
 
     def permute(self, order: np.ndarray) -> None:
         """Reorder every registered field, and every attached solver array, by ``order``
-        (new[k] = old[order[k]])."""
+        (new[k] = old[order[k]]); a field with no rows (not carried) stays empty."""
         for f in self.fields:
-            setattr(self, f.name, np.ascontiguousarray(getattr(self, f.name)[order]))
+            a = getattr(self, f.name)
+            if a.shape[0] == order.shape[0]:
+                setattr(self, f.name, np.ascontiguousarray(a[order]))
         for owner, name in self._attached:
             a = getattr(owner, name)
             if a.shape[0] == order.shape[0]:

@@ -117,8 +117,7 @@ class ExplicitViscosity:
             self._n = n
 
     def attach(self, state):
-        """Nothing of its own per particle: the warm start and the velocity gradient are
-        particle fields (``a_visc``, ``grad_v``)."""
+        """Nothing carried per particle: the fields ``a_visc`` and ``grad_v`` stay without rows."""
 
     def apply(self, d, v, rho, mu, gamma_dot, dt, shear_rate=True, grad_v=None, a_visc=None):
         """Update ``v`` in place; write the shear rate ``gamma_dot`` [1/s] in place.

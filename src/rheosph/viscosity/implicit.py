@@ -179,8 +179,14 @@ class ImplicitViscosity:
         mu[:] = self.dynamic_factor * self.model.viscosity(gamma_dot)
 
     def attach(self, state):
-        """Nothing of its own per particle: the warm start and the velocity gradient are
-        particle fields (``a_visc``, ``grad_v``)."""
+        """Size the particle fields this solve carries from step to step: the warm start
+        ``a_visc`` and the velocity gradient ``grad_v`` (``ParticleState`` leaves them without
+        rows for the solvers that carry nothing)."""
+        n = state.n
+        if state.grad_v.shape[0] != n:
+            state.grad_v = np.zeros((n, 9))
+        if state.a_visc.shape[0] != n:
+            state.a_visc = np.zeros((n, 3))
 
     def apply(self, d, v, rho, mu, gamma_dot, dt, shear_rate=True, grad_v=None, a_visc=None):
         """Replace ``v`` (v**, N x 3) [m/s] by v(t + dt) in place; write ``mu`` [Pa s] (the one the
