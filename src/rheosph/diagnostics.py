@@ -46,8 +46,8 @@ def kinetic_energy(m: float, v: np.ndarray) -> float:
 @njit(**SERIAL)
 def _bad_counts(x, v, lo, hi, periodic):
     """(particles with a non-finite position or velocity, the first of them, particles outside
-    [lo, hi] on a non-periodic axis, the first of them; -1: none). Serial: a streaming pass
-    over x and v costs less than waking the second thread (see ``rheosph.linalg``)."""
+    [lo, hi] on a non-periodic axis, the first of them; -1: none). One serial pass that counts,
+    with no per-particle flag arrays to allocate and sum."""
     n_bad = 0
     first_bad = -1
     n_out = 0

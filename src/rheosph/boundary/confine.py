@@ -17,7 +17,7 @@ from .._numba import SERIAL
 
 @njit(**SERIAL)
 def _confine(x, v, lo, hi, shell, faces, periodic, margin, counts):
-    # serial: a few compares per particle cost less than waking the second thread
+    # serial: a few compares per particle
     n = x.shape[0]
     for i in range(n):
         hits = 0

@@ -580,8 +580,8 @@ def active_transpose(lists: NeighborList, n_sources: int, work: np.ndarray = Non
 
 @njit(**SERIAL)
 def _max_relative_displacement(x, x_ref):
-    """Largest |(x_i - x_ref,i) - mean displacement| [m]. Serial: two streaming passes cost
-    less than waking the second thread twice (see ``rheosph.linalg``)."""
+    """Largest |(x_i - x_ref,i) - mean displacement| [m]. Serial, so that the mean (and with it
+    the decision to rebuild the lists) does not depend on the thread count (``rheosph.threads``)."""
     n = x.shape[0]
     sx = 0.0
     sy = 0.0

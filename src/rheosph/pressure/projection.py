@@ -70,8 +70,8 @@ def _stiffness_increment(rho, drho, inv_diag, dt, rho0, nf, density, err, dpi):
     ``density`` is false: the divergence solve), and the
     increment of pi = k / rho = p / rho^2: dpi_a = max(rho*_a - rho0, 0) / (dt^2 diag_a)
     (that is k_a = (rho*_a - rho0) alpha_a / dt^2 with alpha_a = rho_a / diag_a, Eq. 21).
-    Returns the sum of err over the first ``nf`` rows (the fluid). Serial: a few bytes per
-    particle, cheaper than waking the second thread (see ``rheosph.linalg``)."""
+    Returns the sum of err over the first ``nf`` rows (the fluid). Serial, so that the sum
+    (which stops the iteration) does not depend on the thread count (``rheosph.threads``)."""
     inv_dt2 = 1.0 / (dt * dt)
     total = 0.0
     for a in range(drho.shape[0]):

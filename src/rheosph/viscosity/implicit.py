@@ -23,8 +23,8 @@ weighted graph Laplacian), so it is solved by conjugate gradients with its exact
 diagonal, in Numba kernels. One pass per Picard update stores the matrix as one float32
 weight per fluid pair and five numbers per particle for the wall term
 (``sph.viscous.laplacian_assemble``), and each application of A is then a gather of the
-neighbours' velocities (``laplacian_apply``; on the paper's column it cost about 0.55 ms a
-call against 0.8-1.1 ms for recomputing the weights, measured). CG starts from v** + dt (the last step's implicit viscous
+neighbours' velocities (``laplacian_apply``; on the paper's column about 0.25 ms a call on 2
+threads, against 0.7-1.1 ms for recomputing the weights, measured). CG starts from v** + dt (the last step's implicit viscous
 acceleration) and stops when the residual is ``tolerance`` times the residual of u = b, the
 size of the step's viscous correction. mu is frozen per Picard update;
 ``nonlinear_iterations`` > 1 re-evaluates mu(gamma_dot) (and grad v) with the new velocity
@@ -95,7 +95,6 @@ class ImplicitViscosity:
         self.wall = float(wall)
         self._n = -1
         self._weight = np.zeros(0, dtype=np.float32)  # the stored pair weights of A (``_assemble``)
-        self._dt = 0.0
         self._no_grad = np.zeros((0, 9))
 
     #: the solve is implicit: no viscous limit on the step (``time_step_limit``)
@@ -165,10 +164,10 @@ class ImplicitViscosity:
                            self._scale, self.wall_face, self._weight, self._wall_coef, self._diag,
                            self._no_grad if grad is None else grad, grad is not None, self._acc_t)
 
-    def _operator(self, d, u):
+    def _operator(self, d, u, dt):
         """A u = u - dt a_mu(u) into ``self._au`` (the matrix of the solve, as ``_assemble`` stored
-        it, applied)."""
-        laplacian_apply(u, d.ff_start, d.ff_idx, self._weight, self._wall_coef, self._dt, self._au)
+        it for this ``dt``, applied)."""
+        laplacian_apply(u, d.ff_start, d.ff_idx, self._weight, self._wall_coef, dt, self._au)
         return self._au
 
     def update_viscosity(self, d, u, rho, mu, gamma_dot):
@@ -225,7 +224,6 @@ class ImplicitViscosity:
                     self._strain(d, u, rho, grad_v)
             if not np.any(mu):
                 break
-            self._dt = dt
             self._assemble(d, rho, mu, dt, grad_v if stress else None)
             b[:] = self._v0
             if stress:
@@ -249,14 +247,14 @@ class ImplicitViscosity:
                 if rr0 != 0.0:
                     rr = residual(b, u, self._au2, r)
             else:
-                rr0 = residual(b, b, self._operator(d, b), r)
+                rr0 = residual(b, b, self._operator(d, b, dt), r)
                 if k == 0:
                     rr = rr0  # u = b: r holds the start's residual already
             if rr0 == 0.0:
                 if k == 0:
                     u[:] = b
                 break
-            res = conjugate_gradient(lambda y: self._operator(d, y), b, u, lambda: self._diag, math.sqrt(rr0),
+            res = conjugate_gradient(lambda y: self._operator(d, y, dt), b, u, lambda: self._diag, math.sqrt(rr0),
                                      self.tolerance, self.max_iterations, r, p, rr)
             it, rel = res.iterations, res.relative
             total += it
