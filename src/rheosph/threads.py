@@ -11,8 +11,8 @@ changed).
 
 The thread count changes no result: every parallel loop of the step writes each particle's
 value from one thread, in a fixed order, and the sums across particles are serial loops or
-sums over fixed blocks added in block order (``rheosph.linalg``; ``tests/test_threads.py`` checks a run that switches every step against a one-thread run,
-bit for bit).
+sums over fixed blocks added in block order (``rheosph.linalg``). ``tests/test_threads.py``
+checks a run that switches every step against a one-thread run, bit for bit.
 """
 
 from __future__ import annotations
