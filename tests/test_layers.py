@@ -18,7 +18,7 @@ LAYERS = [
     {"boundary", "pressure", "viscosity", "probes"},
     {"scene"},
     {"timestep"},
-    {"simulation"},
+    {"simulation", "warmup"},  # warmup records the kernels a Simulation compiles
     {"io", "surface", "render", "rheometer"},
     {"cli", "sweep"},  # the applications: the sweep runs cases through the CLI's run
 ]

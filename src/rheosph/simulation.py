@@ -8,7 +8,7 @@ import hashlib
 
 import numpy as np
 
-from . import viscosity
+from . import viscosity, warmup
 from .boundary import wall_particles, wall_rest_density
 from .boundary.confine import BoxConfinement
 from .errors import SimulationError
@@ -57,8 +57,11 @@ class Simulation:
     def __init__(self, scene, threads="auto"):
         self.scene = scene
         self.threads = ThreadTuner(threads)
-        init = build_particles(scene)
         pc, mat, tc = scene.particles, scene.material, scene.time
+        dt_scene = float(tc.dt) if tc.mode == "fixed" else float(tc.dt_max)
+        projection = scene.solver == "implicit"
+        warmup.start_background(warmup.profile_for(scene))  # a fresh install: a second compiler
+        init = build_particles(scene)
         self.spacing = float(pc.spacing)
         self.h = float(pc.h)
         self.rho0 = float(mat.density)
@@ -86,10 +89,8 @@ class Simulation:
         mu0 = viscosity.zero_shear_viscosity(mat)
         self.particles.mu[:] = mu0
 
-        projection = scene.solver == "implicit"
         pressure = (PressureProjection if projection else EquationOfState).from_config(scene.pressure, rho_wall)
-        visc = viscosity.from_config(scene.viscosity, mat, self.spacing, self.h, kid,
-                                     float(tc.dt) if tc.mode == "fixed" else float(tc.dt_max), implicit=projection)
+        visc = viscosity.from_config(scene.viscosity, mat, self.spacing, self.h, kid, dt_scene, implicit=projection)
         self.implicit_viscosity = visc.implicit
         confine = BoxConfinement(
             [(b.min, b.max, b.n_layers(pc.smoothing_ratio) * self.spacing, b.face_flags())

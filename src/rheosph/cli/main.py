@@ -1,7 +1,8 @@
 """The ``rheosph`` command: argument parsing, dispatch, and errors -> exit statuses.
 
 Subcommands live in their own modules (:mod:`rheosph.cli.run`,
-:mod:`rheosph.cli.scenes`, :mod:`rheosph.cli.render`, :mod:`rheosph.cli.sweep`); each
+:mod:`rheosph.cli.scenes`, :mod:`rheosph.cli.render`, :mod:`rheosph.cli.sweep`,
+:mod:`rheosph.cli.warmup`); each
 registers itself with ``add_parser`` and returns an exit status.
 
 Exit statuses
@@ -43,6 +44,7 @@ from rheosph.cli import export as _export
 from rheosph.cli import render as _render
 from rheosph.cli import rheology as _rheology
 from rheosph.cli import sweep as _sweep
+from rheosph.cli import warmup as _warmup
 from rheosph.errors import CheckpointError, DataError, SceneError, SimulationError, UsageError
 from rheosph.io.writer import rheosph_version
 
@@ -70,6 +72,7 @@ def build_parser() -> argparse.ArgumentParser:
     _surface.add_parser(sub)
     _rheology.add_parser(sub)
     _sweep.add_parser(sub)
+    _warmup.add_parser(sub)
     return parser
 
 

@@ -46,9 +46,16 @@ def make_progress(console: Console) -> Progress:
     )
 
 
-#: shown in the bar until the first step is done: on a fresh install Numba compiles the
-#: kernels then (about a minute and a half, once; cached in the package's __pycache__)
-FIRST_STEP_NOTE = "first step: Numba compiles the kernels on a fresh install (once, a minute or two) or loads its cache..."
+#: shown in the bar until the first step is done, when Numba's cache has the kernels
+FIRST_STEP_NOTE = "first step: loading the compiled kernels..."
+#: the same on a fresh install: Numba compiles the kernels (once; cached in the package's
+#: __pycache__ or NUMBA_CACHE_DIR), on two processes where there are two cores (rheosph.warmup)
+COMPILING_NOTE = "compiling kernels (first run only, about half a minute)..."
+
+
+def first_step_note(cold: bool) -> str:
+    """The note of the bar before the first step: ``COMPILING_NOTE`` on a cold cache."""
+    return COMPILING_NOTE if cold else FIRST_STEP_NOTE
 
 
 def _fmt_rate(x: float) -> str:
@@ -87,6 +94,7 @@ class RunMonitor:
         progress: Progress | None = None,
         description: str = "run",
         max_refresh_hz: float = 10.0,
+        note: str = FIRST_STEP_NOTE,
     ):
         self.n = int(n_particles)
         self.t_start = float(t_start)
@@ -109,7 +117,7 @@ class RunMonitor:
                 dt="-",
                 p_iter="-",
                 rho_err="-",
-                rate=FIRST_STEP_NOTE,
+                rate=note,
             )
             progress.update(self._task, refresh=True)  # show the first-step note at once
 

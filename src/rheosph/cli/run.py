@@ -16,6 +16,7 @@ checkpoint. Every file is complete when written.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
 import re
 from pathlib import Path
@@ -23,7 +24,7 @@ from pathlib import Path
 from rich.console import Console
 from rich.text import Text
 
-from rheosph.cli.progress import FIRST_STEP_NOTE, RunMonitor, make_progress
+from rheosph.cli.progress import RunMonitor, first_step_note, make_progress
 from rheosph.cli.signals import SignalGuard, Stopped
 from rheosph.errors import CheckpointError, SimulationError, UsageError
 from rheosph.io import FrameWriter, ProbeWriter, StatsWriter, probes_from_scene, write_config
@@ -170,6 +171,16 @@ def _load_scene(source, overrides):
     from rheosph.scene import load_scene
 
     return load_scene(source, overrides=overrides)
+
+
+def _cold_cache(scene) -> bool:
+    """Whether the run compiles its kernels first (a fresh install; ``rheosph.warmup``)."""
+    from rheosph import warmup
+
+    try:
+        return warmup.is_cold(warmup.profile_for(scene))
+    except AttributeError:  # a test's stand-in scene
+        return False
 
 
 def _make_simulation(scene, threads="auto"):
@@ -370,7 +381,10 @@ class _Run:
     def _build(self, scene, path, arrays, meta, dt_factor: float = 1.0) -> None:
         out = self.out_dir
         self.scene = scene
-        sim = _make_simulation(scene, getattr(self.args, "threads", "auto"))
+        show = not self.args.quiet and self.console.is_terminal
+        with self.console.status(first_step_note(True).replace("...", ": setting up the scene..."))\
+                if show and _cold_cache(scene) else contextlib.nullcontext():
+            sim = _make_simulation(scene, getattr(self.args, "threads", "auto"))
         if path is not None:
             try:
                 sim.restore_state(arrays, dt_factor=dt_factor)
@@ -464,8 +478,9 @@ class _Run:
         sim = self.sim
         args = self.args
         progress = make_progress(self.console) if (not args.quiet and self.console.is_terminal) else None
+        note = first_step_note(_cold_cache(self.scene))
         self.monitor = RunMonitor(int(sim.particles.n), float(sim.time), self.t_end, progress=progress,
-                                  description=str(self.scene.name))
+                                  description=str(self.scene.name), note=note)
         # stats first: a row reaches stats.csv even if writing the frame then fails; the
         # checkpoint after the writers (it records what they wrote), the signal guard last
         callbacks = [self.stats, self.frames] + ([self.probes] if self.probes is not None else [])
@@ -474,7 +489,7 @@ class _Run:
         kwargs = {"max_steps": args.max_steps} if args.max_steps is not None else {}
         self.guard()  # a signal during the set-up: stop before the first step
         if progress is None and not args.quiet:
-            self.console.print(FIRST_STEP_NOTE, style="dim")
+            self.console.print(note, style="dim")
         if progress is not None:
             with progress:
                 try:

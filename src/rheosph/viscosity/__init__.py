@@ -6,6 +6,6 @@ once with the current velocities (the Andrade et al. 2014 baseline and the water
 
 from .explicit import ExplicitViscosity
 from .implicit import ImplicitViscosity
-from .select import from_config, zero_shear_viscosity
+from .select import from_config, solves_implicitly, zero_shear_viscosity
 
-__all__ = ["ExplicitViscosity", "ImplicitViscosity", "from_config", "zero_shear_viscosity"]
+__all__ = ["ExplicitViscosity", "ImplicitViscosity", "from_config", "solves_implicitly", "zero_shear_viscosity"]

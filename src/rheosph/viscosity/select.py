@@ -26,7 +26,12 @@ def from_config(cfg, material, spacing, h, kernel, dt, implicit=True):
     Newtonian fluid); the explicit step otherwise (water). ``implicit=False`` (the explicit
     baseline, ``solver = "explicit"``): the explicit step whatever the method.
     """
-    cuts_step = viscous_dt_limit(h, float(material.density), zero_shear_viscosity(material)) < dt
-    solve = implicit and (cfg.method == "implicit" or (
-        cfg.method == "auto" and (material.rheology is not None or cuts_step)))
+    solve = solves_implicitly(cfg, material, h, dt, implicit)
     return (ImplicitViscosity if solve else ExplicitViscosity).from_config(cfg, material, spacing, h, kernel)
+
+
+def solves_implicitly(cfg, material, h, dt, implicit=True) -> bool:
+    """Whether ``from_config`` gives the implicit solve (the same arguments)."""
+    cuts_step = viscous_dt_limit(h, float(material.density), zero_shear_viscosity(material)) < dt
+    return implicit and (cfg.method == "implicit" or (
+        cfg.method == "auto" and (material.rheology is not None or cuts_step)))

@@ -1,0 +1,303 @@
+"""Compiling the Numba kernels on a fresh install, on more than one core.
+
+Numba compiles a kernel at its first call, one at a time (its compiler holds a lock), and
+``cache=True`` keeps the result on disk. On a fresh install the first run of a scene
+therefore spends some 35 s on one core compiling before its first step ends
+(docs/performance.md, "Start-up"). This module lets a second process compile the same
+kernels at the same time:
+
+* ``signatures.json`` (next to this file) lists, for each kind of scene (a *profile*), the
+  kernels its set-up and first steps compile, with their argument types, in the order the
+  run first calls them. ``python -m rheosph.warmup record`` writes it anew (each profile is
+  recorded in a fresh process with an empty cache);
+* :func:`start_background` (called by ``Simulation`` when the cache is cold) starts one
+  process that compiles the profile's list from its end. The run compiles from the start,
+  and whatever the other process has finished the run loads from the cache instead
+  (Numba looks in its cache before each compile). The two meet in the middle;
+* ``rheosph warmup`` compiles every profile on every core, before any run.
+
+A list that no longer matches the code costs time, not correctness: an entry whose
+function is gone, or whose types the code no longer passes, is compiled for nothing or
+skipped, and the run compiles what it needs itself. ``tests/test_warmup.py`` checks that
+the shipped list is the one the code compiles now.
+
+``RHEOSPH_COMPILE_WORKER=0`` turns the background process off.
+"""
+
+from __future__ import annotations
+
+import atexit
+import importlib
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+from numba.core import types
+
+SIGNATURES = Path(__file__).with_name("signatures.json")
+#: the scene each profile is recorded on (``load_scene`` names) and the steps it takes
+PROFILES = {"explicit": "default", "implicit": "paper/water-column-implicit"}
+RECORD_STEPS = 3
+ENV_SWITCH = "RHEOSPH_COMPILE_WORKER"
+
+_SCALARS = {str(t): t for t in (types.float64, types.float32, types.int64, types.int32, types.int8,
+                                types.uint8, types.uint32, types.uint64, types.boolean, types.none)}
+
+
+class UnknownType(ValueError):
+    """An argument type this module does not write down (the entry is left out)."""
+
+
+# --- argument types to JSON and back ------------------------------------------------------
+
+def encode(t) -> object:
+    """A Numba argument type as JSON-able lists; ``UnknownType`` for any other kind."""
+    if isinstance(t, types.Array):
+        return ["array", encode(t.dtype), t.ndim, t.layout, bool(not t.mutable), bool(t.aligned)]
+    if isinstance(t, types.UniTuple):
+        return ["unituple", encode(t.dtype), t.count]
+    if isinstance(t, types.Tuple):
+        return ["tuple", [encode(a) for a in t.types]]
+    if isinstance(t, types.FunctionType):
+        sig = t.signature
+        return ["function", encode(sig.return_type), [encode(a) for a in sig.args]]
+    if str(t) in _SCALARS and _SCALARS[str(t)] == t:
+        return str(t)
+    raise UnknownType(str(t))
+
+
+def decode(obj):
+    """The inverse of :func:`encode`."""
+    if isinstance(obj, str):
+        return _SCALARS[obj]
+    kind = obj[0]
+    if kind == "array":
+        _, dtype, ndim, layout, readonly, aligned = obj
+        return types.Array(decode(dtype), ndim, layout, readonly=readonly, aligned=aligned)
+    if kind == "unituple":
+        return types.UniTuple(decode(obj[1]), obj[2])
+    if kind == "tuple":
+        return types.Tuple([decode(a) for a in obj[1]])
+    if kind == "function":
+        return types.FunctionType(decode(obj[1])(*[decode(a) for a in obj[2]]))
+    raise UnknownType(repr(obj))
+
+
+# --- recording ------------------------------------------------------------------------------
+
+def _record_here(scene_name: str, steps: int) -> list:
+    """The top-level compiles of a scene's set-up and first ``steps`` steps in this process,
+    in order: ``[module, qualname, [encoded argument types]]`` each."""
+    from numba.core import event
+
+    order = []
+
+    class Listener(event.Listener):
+        depth = 0
+
+        def on_start(self, ev):
+            if Listener.depth == 0:
+                order.append((ev.data["dispatcher"], tuple(ev.data["args"])))
+            Listener.depth += 1
+
+        def on_end(self, ev):
+            Listener.depth -= 1
+
+    event.register("numba:compile", Listener())
+    from .scene import load_scene
+    from .simulation import Simulation
+
+    sim = Simulation(load_scene(scene_name), threads=1)
+    for _ in range(steps):
+        sim.step()
+    out = []
+    for disp, args in order:
+        try:
+            out.append([disp.py_func.__module__, disp.py_func.__qualname__, [encode(a) for a in args]])
+        except UnknownType:
+            continue
+    return out
+
+
+def record(path: Path = SIGNATURES) -> dict:
+    """Record every profile, each in a fresh process with an empty Numba cache, and write
+    ``path``. Returns the lists."""
+    import tempfile
+
+    lists = {}
+    for profile, scene_name in PROFILES.items():
+        with tempfile.TemporaryDirectory() as cache:
+            env = dict(os.environ, NUMBA_CACHE_DIR=cache, **{ENV_SWITCH: "0"})
+            res = subprocess.run([sys.executable, "-m", "rheosph.warmup", "_record", scene_name],
+                                 env=env, check=True, capture_output=True, text=True)
+            lists[profile] = json.loads(res.stdout.splitlines()[-1])
+    path.write_text(json.dumps({"profiles": PROFILES, "steps": RECORD_STEPS, "kernels": lists}, indent=1) + "\n")
+    return lists
+
+
+# --- compiling ------------------------------------------------------------------------------
+
+def load_list(profile: str, path: Path = SIGNATURES) -> list:
+    """The shipped list of a profile (empty when the file or the profile is missing)."""
+    try:
+        return json.loads(path.read_text())["kernels"].get(profile, [])
+    except (OSError, ValueError, KeyError):
+        return []
+
+
+def _resolve(entry):
+    """(dispatcher, argument types) of a list entry; None when it no longer resolves."""
+    module, qualname, args = entry
+    try:
+        obj = importlib.import_module(module)
+        for part in qualname.split("."):
+            obj = getattr(obj, part)
+        sig = tuple(decode(a) for a in args)
+    except (ImportError, AttributeError, UnknownType, KeyError, TypeError, ValueError):
+        return None
+    return (obj, sig) if hasattr(obj, "compile") and hasattr(obj, "py_func") else None
+
+
+def compile_entries(entries, progress=None) -> int:
+    """Compile (or load from the cache) each entry; the number that compiled. An entry that
+    fails to resolve or to compile is skipped: the run that needs it compiles it itself.
+    ``progress(done, total)`` is called after each."""
+    done = 0
+    for k, entry in enumerate(entries):
+        target = _resolve(entry)
+        if target is not None:
+            try:
+                target[0].compile(target[1])
+                done += 1
+            except Exception:  # noqa: BLE001 - a stale entry must never stop a run
+                pass
+        if progress is not None:
+            progress(k + 1, len(entries))
+    return done
+
+
+def is_cached(entry) -> bool:
+    """Whether Numba's cache holds this entry already (False when it cannot tell)."""
+    target = _resolve(entry)
+    if target is None:
+        return False
+    disp, sig = target
+    if sig in disp.overloads:
+        return True
+    try:  # the lookup Numba itself makes before compiling (not public API: guarded)
+        return disp._cache.load_overload(sig, disp.targetctx) is not None
+    except Exception:  # noqa: BLE001
+        return False
+
+
+# --- the background process -----------------------------------------------------------------
+
+_worker = None
+_started = set()  # the profiles this process has started (or decided not to start) a worker for
+_cold = {}
+
+
+def profile_for(scene) -> str:
+    """The profile whose kernels ``scene`` compiles: ``"implicit"`` when its viscosity is
+    solved implicitly, ``"explicit"`` otherwise."""
+    from .viscosity import solves_implicitly
+
+    tc = scene.time
+    dt = float(tc.dt) if tc.mode == "fixed" else float(tc.dt_max)
+    implicit = solves_implicitly(scene.viscosity, scene.material, float(scene.particles.h), dt,
+                                 scene.solver == "implicit")
+    return "implicit" if implicit else "explicit"
+
+
+def is_cold(profile: str) -> bool:
+    """Whether Numba's cache lacks the kernels of ``profile`` (its last one is checked; the
+    answer is kept for the process)."""
+    if profile not in _cold:
+        entries = load_list(profile)
+        _cold[profile] = bool(entries) and not is_cached(entries[-1])
+    return _cold[profile]
+
+
+def start_background(profile: str):
+    """Start the process that compiles ``profile``'s list from its end, when none runs, the
+    cache is cold (``is_cold``, asked once per profile and process), there is more than one core and
+    ``RHEOSPH_COMPILE_WORKER`` is not ``0``. Returns the ``subprocess.Popen`` or None. It
+    ends by itself (at the latest when this process exits)."""
+    global _worker
+    if profile in _started or background_running() or os.environ.get(ENV_SWITCH, "1") == "0":
+        return None
+    _started.add(profile)
+    try:
+        cores = len(os.sched_getaffinity(0))
+    except AttributeError:
+        cores = os.cpu_count() or 1
+    if cores < 2 or not is_cold(profile):
+        return None
+    _worker = subprocess.Popen([sys.executable, "-m", "rheosph.warmup", "_worker", profile],
+                               stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                               env=dict(os.environ, **{ENV_SWITCH: "0"}))
+    return _worker
+
+
+def background_running() -> bool:
+    """Whether this process started a compiling process that has not ended."""
+    return bool(_worker) and _worker.poll() is None
+
+
+@atexit.register
+def _stop_worker() -> None:
+    if _worker and _worker.poll() is None:
+        _worker.terminate()  # Numba writes each cache file under a temporary name first
+
+
+def _all_entries() -> list:
+    """Every profile's entries, each once, in the order of the profiles."""
+    entries, seen = [], set()
+    for profile in PROFILES:
+        for e in load_list(profile):
+            key = json.dumps(e)
+            if key not in seen:
+                seen.add(key)
+                entries.append(e)
+    return entries
+
+
+def compile_everything(processes: int, progress=None) -> int:
+    """``rheosph warmup``: every profile's kernels, split over ``processes`` processes (this
+    one and ``processes - 1`` others, each taking every ``processes``-th entry). Returns the
+    number of entries."""
+    entries = _all_entries()
+    env = dict(os.environ, **{ENV_SWITCH: "0"})
+    others = [subprocess.Popen([sys.executable, "-m", "rheosph.warmup", "_share", str(k), str(processes)],
+                               stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                               env=env) for k in range(1, processes)]
+    try:
+        compile_entries(entries[0::processes], progress)
+    finally:
+        for p in others:
+            p.wait()
+    return len(entries)
+
+
+def _main(argv) -> int:
+    cmd = argv[0] if argv else "record"
+    if cmd == "record":
+        lists = record()
+        print(", ".join(f"{k}: {len(v)} kernels" for k, v in lists.items()), f"-> {SIGNATURES}")
+    elif cmd == "_record":
+        print(json.dumps(_record_here(argv[1], RECORD_STEPS)))
+    elif cmd == "_worker":  # PROFILE [SIGNATURES FILE]
+        compile_entries(load_list(argv[1], Path(argv[2]) if len(argv) > 2 else SIGNATURES)[::-1])
+    elif cmd == "_share":
+        k, n = int(argv[1]), int(argv[2])
+        compile_entries(_all_entries()[k::n])
+    else:
+        print(f"unknown command {cmd!r}: record", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(_main(sys.argv[1:]))

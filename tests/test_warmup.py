@@ -1,0 +1,116 @@
+"""rheosph.warmup: the shipped list of kernels is the one the code compiles, its types
+survive the trip through JSON, and a background process's compile is what a later process
+loads from Numba's cache."""
+
+import json
+import os
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import pytest
+
+import rheosph
+from rheosph import warmup
+
+SRC = str(Path(rheosph.__file__).resolve().parents[1])
+
+
+def _run(code, env=None, timeout=300):
+    env = dict(os.environ if env is None else env, PYTHONPATH=SRC + os.pathsep + (env or {}).get("PYTHONPATH", ""))
+    r = subprocess.run([sys.executable, "-c", textwrap.dedent(code)], capture_output=True, text=True, env=env,
+                       timeout=timeout)
+    assert r.returncode == 0, r.stderr
+    return r.stdout.strip().splitlines()[-1]
+
+
+def test_every_shipped_type_decodes_and_encodes_back():
+    entries = [e for p in warmup.PROFILES for e in warmup.load_list(p)]
+    assert len(entries) > 20
+    for module, qualname, args in entries:
+        assert [warmup.encode(warmup.decode(a)) for a in args] == args, (module, qualname)
+
+
+def test_unknown_argument_types_are_refused():
+    from numba.core import types
+
+    with pytest.raises(warmup.UnknownType):
+        warmup.encode(types.complex128)
+    with pytest.raises(warmup.UnknownType):
+        warmup.decode(["set", "int64"])
+
+
+@pytest.mark.parametrize("profile", sorted(warmup.PROFILES))
+def test_the_shipped_list_is_what_the_scene_compiles(profile):
+    """In a fresh process (the test suite's cache, warm): the profile's scene sets up and
+    takes its first steps; every listed kernel was called with its listed types, and every
+    parallel kernel called is listed. Rerun ``python -m rheosph.warmup record`` when this
+    fails after a change of a kernel or of what it is passed."""
+    out = _run(f"""
+        import json, sys
+        from rheosph import warmup, Simulation, load_scene
+        sim = Simulation(load_scene({warmup.PROFILES[profile]!r}), threads=1)
+        for _ in range(warmup.RECORD_STEPS):
+            sim.step()
+        used = []
+        for name, mod in list(sys.modules.items()):
+            if not name.startswith("rheosph"):
+                continue
+            for obj in list(vars(mod).values()):
+                if hasattr(obj, "py_func") and hasattr(obj, "signatures") and obj.py_func.__module__ == name:
+                    par = bool(obj.targetoptions.get("parallel"))
+                    for sig in obj.signatures:
+                        try:
+                            used.append([name, obj.py_func.__qualname__, [warmup.encode(a) for a in sig], par])
+                        except warmup.UnknownType:
+                            pass
+        print(json.dumps(used))
+    """, env=dict(os.environ, RHEOSPH_COMPILE_WORKER="0"))
+    used = json.loads(out)
+    called = {json.dumps(u[:3]) for u in used}
+    listed = {json.dumps(e) for e in warmup.load_list(profile)}
+    assert listed <= called, sorted(listed - called)
+    parallel = {json.dumps(u[:3]) for u in used if u[3]}
+    assert parallel <= listed, sorted(parallel - listed)
+
+
+def test_a_background_compile_is_loaded_from_the_cache_by_the_next_process(tmp_path):
+    (tmp_path / "warm_probe.py").write_text(textwrap.dedent("""
+        from numba import njit
+
+        @njit(cache=True)
+        def total(a):
+            return a.sum() * 2.0
+    """))
+    arg = warmup.encode(__import__("numba").typeof(__import__("numpy").ones(3)))
+    listing = tmp_path / "signatures.json"
+    listing.write_text(json.dumps({"kernels": {"probe": [["warm_probe", "total", [arg]]]}}))
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"), PYTHONPATH=str(tmp_path))
+    r = subprocess.run([sys.executable, "-m", "rheosph.warmup", "_worker", "probe", str(listing)], env=dict(
+        env, PYTHONPATH=SRC + os.pathsep + str(tmp_path)), capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    out = _run("""
+        import numpy as np, warm_probe
+        from rheosph import warmup
+        entry = ["warm_probe", "total", [warmup.encode(__import__("numba").typeof(np.ones(3)))]]
+        cached = warmup.is_cached(entry)
+        print(warm_probe.total(np.ones(3)), sum(warm_probe.total.stats.cache_hits.values()), cached)
+    """, env=env)
+    assert out == "6.0 1 True"
+
+
+def test_no_background_process_when_switched_off(monkeypatch):
+    monkeypatch.setenv(warmup.ENV_SWITCH, "0")
+    monkeypatch.setattr(warmup, "_worker", None)
+    assert warmup.start_background("explicit") is None
+
+
+def test_rheosph_warmup_command(capsys):
+    from rheosph.cli.main import main
+
+    assert main(["warmup", "--processes", "0"]) == 2
+    assert "--processes must be at least 1" in capsys.readouterr().err
+    assert main(["warmup", "--processes", "1"]) == 0  # the suite's cache: loads, compiles what is missing
+    n = len({json.dumps(e) for p in warmup.PROFILES for e in warmup.load_list(p)})
+    assert f"{n} kernels compiled or found" in capsys.readouterr().out
