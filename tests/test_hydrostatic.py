@@ -29,6 +29,38 @@ def tank(spacing, fluid_top, width, **extra):
     return load_scene(sc)
 
 
+#: the 1 m tank of issue 12 (``benchmarks/tank_at_rest.py`` runs it at the issue's sizes):
+#: depth [m], width [m]
+TANK_H, TANK_W = 1.0, 0.4
+#: its fluids: the [material] table of each
+TANK_FLUIDS = {
+    "water": {"density": RHO0, "viscosity": 1e-6},
+    # the paper's Table 3 fluid (kinematic, m^2/s): 2 at rest, 0.2 sheared
+    "table3": {"density": RHO0, "viscosity_kind": "kinematic",
+               "rheology": {"model": "carreau_yasuda", "mu0": 2.0, "mu_inf": 0.2, "K": 1.0, "alpha": 0.5,
+                            "n": -0.5}},
+    # a Bingham paste (dynamic, Pa and Pa s): yield stress 15 Pa, plastic viscosity 0.1 Pa s,
+    # Papanastasiou regularisation m = 100 s (1.5e3 Pa s below the yield)
+    "bingham": {"density": RHO0, "viscosity_kind": "dynamic",
+                "rheology": {"model": "bingham", "tau_y": 15.0, "mu_p": 0.1, "m": 100.0}},
+}
+#: the density solve's settings under which a viscous fluid at rest stays at rest
+#: (docs/method.md, "Viscous fluids at rest")
+AT_REST = {"pressure.warm_start": True, "pressure.warm_start_factor": 0.9, "pressure.eta": 1e-4}
+
+
+def tank_at_rest_scene(layers, fluid="water", overrides=None):
+    """The 1 m tank at ``layers`` layers, held for 20 sqrt(H/g), at the defaults."""
+    return load_scene({
+        "name": "tank at rest",
+        "particles": {"spacing": TANK_H / layers},
+        "material": TANK_FLUIDS[fluid],
+        "fluid": [{"shape": "box", "min": [0, 0, 0], "max": [TANK_W, TANK_W, TANK_H]}],
+        "boundary": [{"type": "box", "min": [0, 0, 0], "max": [TANK_W, TANK_W, TANK_H + 0.2]}],
+        "time": {"end": 20 * math.sqrt(TANK_H / G)},
+    }, overrides=overrides)
+
+
 def floor_pressure(sim, width):
     """Mean pressure [Pa] of the wall particles of the tank floor's first layer (their
     centres are half a spacing below the floor, at depth H + spacing / 2)."""
@@ -144,3 +176,37 @@ def test_deep_water_column_at_rest_survives_at_the_default_step():
     off = Simulation(deep_tank(50, 0.01, 0.2, pressure_cfl=0.0))
     with pytest.raises(SimulationError):
         off.run()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("fluid", ["table3", "bingham"])
+def test_viscous_fluid_in_a_tank_stays_at_rest(fluid):
+    """The 1 m tank at 20 layers with the Table 3 fluid and with a Bingham paste, held for
+    20 sqrt(H/g) under ``AT_REST`` (warm-started density solve, eta = 1e-4): after the first
+    5 sqrt(H/g) max |v| stays below 1e-3 sqrt(gH) (measured about 1e-4) and the kinetic
+    energy does not grow (mean over the last sqrt(H/g) against the first after 5 sqrt(H/g)).
+    At the defaults (eta = 1e-3, cold solve) the Table 3 tank keeps 1.6e-3 sqrt(gH): each
+    step's solve rebuilds the pressure from zero and leaves a compression of order eta,
+    which a change of dt turns into a velocity kick."""
+    sim = Simulation(tank_at_rest_scene(20, fluid, AT_REST))
+    t5, window = 5 * math.sqrt(TANK_H / G), math.sqrt(TANK_H / G)
+    after = []
+    sim.run(callbacks=[lambda sim, st: after.append(
+        (sim.time, st.kinetic_energy, float(np.linalg.norm(sim.particles.v, axis=1).max())))
+        if sim.time >= t5 else None])
+    t, ke, vmax = np.array(after).T
+    assert vmax.max() <= 1e-3 * math.sqrt(G * TANK_H)
+    assert ke[t >= t[-1] - window].mean() <= 1.5 * ke[t <= t[0] + window].mean()
+
+
+def test_a_run_ends_on_two_even_steps_rather_than_a_sliver():
+    """Adaptive stepping: with between one and two steps left, the run takes two equal ones
+    (a sliver of a step gives the density solve a kick of order eta spacing / dt)."""
+    sim = Simulation(tank(0.05, 0.3, 0.25, time={"mode": "adaptive", "dt": 1e-3, "dt_max": 1e-3, "end": 1.0}))
+    sim.run(until=0.01)
+    n, dt = len(sim.stats), sim.dt
+    end = sim.time + 1.3 * dt
+    sim.run(until=end)
+    assert sim.time == pytest.approx(end, abs=1e-12)
+    steps = [st.dt for st in sim.stats[n:]]
+    assert len(steps) == 2 and steps[0] == pytest.approx(0.65 * dt) and steps[1] == pytest.approx(0.65 * dt)

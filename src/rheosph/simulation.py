@@ -193,7 +193,7 @@ class Simulation:
         ``max_steps`` steps more were made.
 
         Each ``callback(sim, stats)`` is called after every step. In adaptive mode the
-        last step is shortened to land on ``until``.
+        run lands on ``until``: when less than two steps are left, it takes two equal ones.
 
         A callback may have a method ``wants_fields(t) -> bool``: whether it reads the
         particle fields after a step that ends at simulated time t [s]. A field that costs
@@ -206,8 +206,15 @@ class Simulation:
         tol = 1e-9 * max(self._dt, 1e-12)
         last = None if max_steps is None else self.step_count + int(max_steps)
         while self.time < end - tol and (last is None or self.step_count < last):
-            if not self._control.fixed and self.time + self._dt > end:
+            if not self._control.fixed and self.time + self._dt > end - tol:
                 self._dt = end - self.time
+            elif not self._control.fixed and self.time + 2.0 * self._dt > end:
+                # two even steps to the end rather than a full one and a sliver: the density
+                # solve removes the compression it finds within the step it is given, so a
+                # sliver of a step turns an error of eta into a velocity kick of order
+                # eta spacing / dt (measured: a tank at rest with the Table 3 fluid whose
+                # kinetic energy jumped 1.97 times in the last step)
+                self._dt = 0.5 * (end - self.time)
             t_next = self.time + self._dt
             shear = t_next >= end - tol or any(
                 cb.wants_fields(t_next) if hasattr(cb, "wants_fields") else True for cb in callbacks)

@@ -141,9 +141,10 @@ class PressureProjection:
     def from_config(cls, cfg, rho_wall_static):
         """The projection of a ``[pressure]`` table ``cfg`` (``rheosph.scene.schema.PressureConfig``:
         ``eta``, ``min_iterations``, ``max_iterations``, ``divergence_min_iterations``,
-        ``warm_start``) over wall particles with the wall-wall density ``rho_wall_static``
+        ``warm_start``, ``warm_start_factor``) over wall particles with the wall-wall density ``rho_wall_static``
         (Nb,) [kg/m^3]; the other parameters at their defaults."""
         return cls(rho_wall_static, cfg.eta, cfg.min_iterations, cfg.max_iterations, cfg.warm_start,
+                   warm_start_factor=cfg.warm_start_factor,
                    divergence_min_iterations=cfg.divergence_min_iterations)
 
     def attach(self, state):

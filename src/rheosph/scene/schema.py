@@ -671,9 +671,15 @@ class PressureConfig(_Model):
         "with the density error still above 10 eta (a solver that no longer converges); 0 = never",
         unit="1", ge=0)
     warm_start: bool = _field(
-        False, "Start the density solve from half the previous step's stiffness when the previous "
-        "step needed more than min_iterations (fewer iterations; off by default: more velocity "
-        "noise in a tank at rest); the divergence solve always starts cold", unit="-")
+        False, "Start the density solve from warm_start_factor times the previous step's stiffness "
+        "when the previous step needed more than min_iterations, so that the hydrostatic pressure "
+        "is not rebuilt from zero each step (off by default: more velocity noise in a water tank "
+        "at rest; with warm_start_factor = 0.9 and eta = 1e-4 a viscous fluid at rest stays at "
+        "rest, docs/method.md); the divergence solve always starts cold", unit="-")
+    warm_start_factor: float = _field(
+        0.5, "Warm start: the fraction of the previous step's stiffness the density solve starts "
+        "from (the solve only adds pressure, so below 1 an excess decays; at 1 it never does)",
+        unit="1", gt=0, le=1)
 
     @field_validator("max_iterations")
     @classmethod
