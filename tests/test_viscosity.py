@@ -280,3 +280,23 @@ def test_carreau_yasuda_channel_start_up_matches_a_transient_reference():
     sim.run(callbacks=[sample])
     assert len(errors) == len(times)
     assert max(errors) < 0.02
+
+
+def test_implicit_solve_does_not_iterate_on_a_correction_at_rounding_level(monkeypatch):
+    """The paper's column in free fall: the viscous correction is about 1e-14 |v**| (the
+    velocities' rounding), and the solve stops at ROUNDOFF_FLOOR |b| instead of shrinking it
+    by viscosity.tolerance (5 CG iterations a step before, measured). The velocities agree
+    with the floorless solve's to 1e-10 of the speed."""
+    from rheosph.viscosity import implicit
+
+    def fall(floor):
+        monkeypatch.setattr(implicit, "ROUNDOFF_FLOOR", floor)
+        sim = Simulation(load_scene("paper/water-column-implicit"), threads=1)
+        sim.run(max_steps=30)
+        return sim.particles.v.copy(), np.mean([st.viscosity_iterations for st in sim.stats])
+
+    v_floor, its_floor = fall(implicit.ROUNDOFF_FLOOR)
+    v_exact, its_exact = fall(0.0)
+    assert its_exact >= 3 and its_floor <= 1.0
+    speed = np.abs(v_exact).max()
+    assert speed > 0.05 and np.abs(v_floor - v_exact).max() <= 1e-10 * speed

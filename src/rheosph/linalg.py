@@ -15,7 +15,7 @@ from numba import njit, prange
 
 from ._numba import DEVICE, PARALLEL, SERIAL
 
-__all__ = ["CGResult", "conjugate_gradient", "residual"]
+__all__ = ["CGResult", "conjugate_gradient", "dot", "residual"]
 
 
 def _flat(a):
@@ -66,6 +66,14 @@ def residual(b, x, ax, r):
     """r = b - A x, with ``ax`` = A x (all (N, 3), C-contiguous); returns r . r. ``x`` is not
     read: A x is given."""
     return _residual(_flat(b), _flat(ax), _flat(r))
+
+
+def dot(a, b) -> float:
+    """a . b over all entries of two C-contiguous (N, 3) arrays, the same on any thread count.
+    In the step, use this, not NumPy's dot or vdot: those call BLAS, whose own threads then
+    spin beside Numba's (measured: the paper's column took 60 ms a step on 2 threads instead
+    of 11 with one np.vdot a step)."""
+    return _dot(_flat(a), _flat(b))
 
 
 @njit(**PARALLEL)

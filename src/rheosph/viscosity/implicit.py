@@ -26,7 +26,7 @@ weight per fluid pair and five numbers per particle for the wall term
 neighbours' velocities (``laplacian_apply``; on the paper's column about 0.25 ms a call on 2
 threads, against 0.7-1.1 ms for recomputing the weights, measured). CG starts from v** + dt (the last step's implicit viscous
 acceleration) and stops when the residual is ``tolerance`` times the residual of u = b, the
-size of the step's viscous correction. mu is frozen per Picard update;
+size of the step's viscous correction, or at most ``ROUNDOFF_FLOOR`` |b|. mu is frozen per Picard update;
 ``nonlinear_iterations`` > 1 re-evaluates mu(gamma_dot) (and grad v) with the new velocity
 and solves again.
 
@@ -46,11 +46,17 @@ import math
 
 import numpy as np
 
-from ..linalg import conjugate_gradient, residual
+from ..linalg import conjugate_gradient, dot, residual
 from ..sph import laplacian_viscous_accel, morris_lattice_scale, strain_rate
 from ..sph.viscous import (corrected_shear_rate, laplacian_apply, laplacian_apply_two, laplacian_assemble,
                            laplacian_local_scale)
 from .explicit import wall_face
+
+#: CG also stops once |b - A u| <= ROUNDOFF_FLOOR |b|: a viscous correction that small is the
+#: rounding of the velocities, not flow. On the paper's free-falling column the correction was
+#: 1e-14 |b| (median over 1000 steps), and the solve made 5 iterations a step to shrink it by
+#: ``tolerance`` (docs/performance.md); a sheared flow's correction is many orders above it
+ROUNDOFF_FLOOR = 1e-12
 
 
 class ImplicitViscosity:
@@ -195,7 +201,8 @@ class ImplicitViscosity:
         ``operator = "stress"``; out, that of the solved velocity. ``a_visc`` (N, 3) [m/s^2]: in,
         the last step's viscous acceleration (the warm start u0 = v** + dt a_visc); out, this
         step's. Returns (CG iterations summed over the Picard updates, final residual relative
-        to the initial one, |b - A v**|: the size of the viscous correction)."""
+        to the stopping scale: |b - A v**|, the size of the viscous correction, or
+        ``ROUNDOFF_FLOOR`` |b| / tolerance where that is larger)."""
         n = d.n
         self._scratch(n)
         b, r, p = self._b, self._r, self._p
@@ -254,7 +261,9 @@ class ImplicitViscosity:
                 if k == 0:
                     u[:] = b
                 break
-            res = conjugate_gradient(lambda y: self._operator(d, y, dt), b, u, lambda: self._diag, math.sqrt(rr0),
+            # the stopping scale: the correction, or the rounding floor where that is larger
+            scale = max(math.sqrt(rr0), ROUNDOFF_FLOOR * math.sqrt(dot(b, b)) / self.tolerance)
+            res = conjugate_gradient(lambda y: self._operator(d, y, dt), b, u, lambda: self._diag, scale,
                                      self.tolerance, self.max_iterations, r, p, rr)
             it, rel = res.iterations, res.relative
             total += it
