@@ -133,8 +133,18 @@ def record(path: Path = SIGNATURES) -> dict:
             res = subprocess.run([sys.executable, "-m", "rheosph.warmup", "_record", scene_name],
                                  env=env, check=True, capture_output=True, text=True)
             lists[profile] = json.loads(res.stdout.splitlines()[-1])
-    path.write_text(json.dumps({"profiles": PROFILES, "steps": RECORD_STEPS, "kernels": lists}, indent=1) + "\n")
+    _write(path, lists)
     return lists
+
+
+def _write(path: Path, lists: dict) -> None:
+    """The list file, one kernel a line (readable diffs)."""
+    rows = [f'{{"profiles": {json.dumps(PROFILES)}, "steps": {RECORD_STEPS}, "kernels": {{']
+    for k, (profile, entries) in enumerate(lists.items()):
+        rows.append(f" {json.dumps(profile)}: [")
+        rows += [f"  {json.dumps(e)}," for e in entries[:-1]] + [f"  {json.dumps(e)}" for e in entries[-1:]]
+        rows.append(" ]," if k < len(lists) - 1 else " ]")
+    path.write_text("\n".join(rows) + "\n}}\n")
 
 
 # --- compiling ------------------------------------------------------------------------------
