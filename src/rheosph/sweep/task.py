@@ -56,7 +56,10 @@ def write_record(case_dir: str | os.PathLike, record: dict) -> None:
 
 
 def _limit_threads(threads: int) -> int:
-    """Give this run ``threads`` Numba threads (at most the pool size); returns the count."""
+    """Give this run ``threads`` Numba threads (at most the pool size); returns the count.
+    The sweep's cases already share out the cores, so a run here starts no second compiling
+    process on a cold Numba cache (``rheosph.warmup``)."""
+    os.environ["RHEOSPH_COMPILE_WORKER"] = "0"
     if "numba" not in sys.modules:
         os.environ["NUMBA_NUM_THREADS"] = str(threads)
     import numba
