@@ -214,3 +214,32 @@ def test_step_lists_equal_a_fresh_search_through_a_dam_break(skin):
         assert all(np.array_equal(a, b) for a, b in zip(got, _as_sets(ref)))
     if skin > 0.0:
         assert search.searches < sim.step_count + 60  # the lists were kept on some steps
+
+
+def test_no_wall_search_where_no_wall_is_near():
+    """``any_point_near``: False only when no boundary point lies within one cell edge (at
+    least the support) of any query point, checked by brute force on random clouds near and
+    far from a floor of points; the fluid-boundary lists of a free-falling column are then
+    empty without a search."""
+    from rheosph.neighbors.grid import Grid, any_point_near, bin_points
+
+    rng = np.random.default_rng(7)
+    h = 0.1
+    grid = Grid.build(np.zeros(3), np.full(3, 2.0), h, (False, False, False))
+    xb = np.column_stack([rng.uniform(0, 2, 500), rng.uniform(0, 2, 500), rng.uniform(0, 0.05, 500)])
+    cells = bin_points(xb, grid)
+    seen = set()
+    for trial in range(60):
+        gap = rng.uniform(0.0, 0.5)
+        x = np.column_stack([rng.uniform(0.5, 1.5, 50), rng.uniform(0.5, 1.5, 50), 0.05 + gap + rng.uniform(0, 0.3, 50)])
+        near = any_point_near(cells, grid, x)
+        closest = np.sqrt(((x[:, None, :] - xb[None, :, :]) ** 2).sum(-1)).min()
+        if not near:
+            assert closest > np.min(grid.cell)
+        if closest <= h:
+            assert near
+        seen.add(near)
+    assert seen == {True, False}
+    assert any_point_near(cells, grid, np.array([[1.0, 1.0, np.nan]]))
+    periodic = Grid.build(np.zeros(3), np.full(3, 2.0), h, (True, False, False))
+    assert any_point_near(bin_points(xb, periodic), periodic, np.array([[1.0, 1.0, 1.9]]))

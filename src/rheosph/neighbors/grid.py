@@ -119,6 +119,26 @@ class NeighborList:
     idx: np.ndarray  # (M,) int32
 
 
+def any_point_near(cells: CellIndex, grid: Grid, x: np.ndarray) -> bool:
+    """Whether a point binned in ``cells`` (on ``grid``, cells of at least the search radius)
+    may lie within one cell edge of a point of ``x`` (N,3) [m]: one of them is in the cells
+    of the bounding box of ``x`` widened by one cell each way. False means a query of ``x``
+    against those points finds nothing. True whatever the points where an axis is periodic
+    or ``x`` holds a NaN or an infinity (the query then decides)."""
+    if cells.order.shape[0] == 0 or x.shape[0] == 0:
+        return cells.order.shape[0] > 0 and x.shape[0] > 0
+    if np.any(grid.period > 0.0):
+        return True
+    xmin, xmax = _bounds(x)
+    if not (np.all(np.isfinite(xmin)) and np.all(np.isfinite(xmax))):
+        return True
+    first = np.clip(np.floor((xmin - grid.lo) / grid.cell).astype(np.int64) - 1, 0, grid.dims - 1)
+    last = np.clip(np.floor((xmax - grid.lo) / grid.cell).astype(np.int64) + 1, 0, grid.dims - 1)
+    cx, cy = np.meshgrid(np.arange(first[0], last[0] + 1), np.arange(first[1], last[1] + 1), indexing="ij")
+    column = (cx * grid.dims[1] + cy) * grid.dims[2]
+    return bool(np.any(cells.start[column + last[2] + 1] > cells.start[column + first[2]]))
+
+
 @njit(**PARALLEL)
 def _bounds(x):
     """Per-axis minimum and maximum of the points (N,3), N >= 1."""

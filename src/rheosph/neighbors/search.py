@@ -3,7 +3,7 @@ searches on a fixed grid, Verlet lists when they pay, and the active wall partic
 
 import numpy as np
 
-from .grid import Grid, NeighborList, active_transpose, bin_points, max_relative_displacement, query
+from .grid import Grid, NeighborList, active_transpose, any_point_near, bin_points, max_relative_displacement, query
 from .zsort import morton_order
 
 __all__ = ["NeighborSearch"]
@@ -21,8 +21,9 @@ class NeighborSearch:
     for pairs within ``h`` instead, on a grid of cells of ``h``: a search with a skin costs
     more than one without, and it would be repeated every step anyway. Only the boundary
     particles within reach of the fluid ("active") take part in a step: their fluid
-    neighbours come from transposing the fluid-boundary lists (searched every step), so walls
-    far from the fluid (most of a large container) cost nothing per step.
+    neighbours come from transposing the fluid-boundary lists (searched every step, unless no
+    boundary particle lies in the cells around the fluid's bounding box), so walls far from
+    the fluid (most of a large container) cost nothing per step.
 
     Parameters
     ----------
@@ -118,7 +119,10 @@ class NeighborSearch:
             if self._x_prev is None or self._x_prev.shape != x.shape:
                 self._x_prev = np.empty(x.shape, dtype=np.float32)
             self._x_prev[:] = x
-        fb = query(x, self.xb, self.boundary_cells, self.grid_exact, self.h, capacity=self._capacity("fb"))
+        if any_point_near(self.boundary_cells, self.grid_exact, x):
+            fb = query(x, self.xb, self.boundary_cells, self.grid_exact, self.h, capacity=self._capacity("fb"))
+        else:  # no wall within a cell of the fluid (a body falling free): nothing to search
+            fb = NeighborList(np.zeros(x.shape[0] + 1, dtype=np.int64), np.empty(0, dtype=np.int32))
         self._pairs["fb"] = fb.idx.shape[0]
         active, fb, bf = active_transpose(fb, self.xb.shape[0], self._transpose_work)
         return self._verlet[0], fb, bf, active
