@@ -17,11 +17,20 @@ checks a run that switches every step against a one-thread run, bit for bit.
 
 from __future__ import annotations
 
+import os
 import statistics
 
 import numba
 
-__all__ = ["ThreadTuner", "available_threads", "parse_threads"]
+__all__ = ["ThreadTuner", "available_threads", "parse_threads", "usable_cores"]
+
+
+def usable_cores() -> int:
+    """The number of cores this process may run on (its CPU affinity where the OS has one)."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # macOS, Windows
+        return max(1, os.cpu_count() or 1)
 
 
 def available_threads() -> int:

@@ -36,6 +36,8 @@ from pathlib import Path
 
 from numba.core import types
 
+from .threads import usable_cores
+
 SIGNATURES = Path(__file__).with_name("signatures.json")
 #: the scene each profile is recorded on (``load_scene`` names) and the steps it takes
 PROFILES = {"explicit": "default", "implicit": "paper/water-column-implicit"}
@@ -239,11 +241,7 @@ def start_background(profile: str):
     if profile in _started or background_running() or os.environ.get(ENV_SWITCH, "1") == "0":
         return None
     _started.add(profile)
-    try:
-        cores = len(os.sched_getaffinity(0))
-    except AttributeError:
-        cores = os.cpu_count() or 1
-    if cores < 2 or not is_cold(profile):
+    if usable_cores() < 2 or not is_cold(profile):
         return None
     _worker = subprocess.Popen([sys.executable, "-m", "rheosph.warmup", "_worker", profile],
                                stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,

@@ -4,7 +4,6 @@ that no later run waits for Numba (``rheosph.warmup``)."""
 from __future__ import annotations
 
 import argparse
-import os
 import time
 
 from rich.console import Console
@@ -28,12 +27,9 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 def cmd_warmup(args: argparse.Namespace, console: Console, err_console: Console) -> int:
     from rheosph import warmup
     from rheosph.errors import UsageError
+    from rheosph.threads import usable_cores
 
-    try:
-        cores = len(os.sched_getaffinity(0))
-    except AttributeError:
-        cores = os.cpu_count() or 1
-    n = cores if args.processes is None else int(args.processes)
+    n = usable_cores() if args.processes is None else int(args.processes)
     if n < 1:
         raise UsageError(f"--processes must be at least 1, got {n}")
     t0 = time.perf_counter()

@@ -18,22 +18,14 @@ from __future__ import annotations
 
 import contextlib
 import logging
-import os
 
 from rheosph.errors import UsageError
+from rheosph.threads import usable_cores
 
 __all__ = ["usable_cores", "local_size", "open_client"]
 
 #: what pip installs for the sweeps
 INSTALL_HINT = "pip install 'rheosph[sweep]'"
-
-
-def usable_cores() -> int:
-    """The number of cores this process may run on (its CPU affinity where the OS has one)."""
-    try:
-        return max(1, len(os.sched_getaffinity(0)))
-    except AttributeError:  # macOS, Windows
-        return max(1, os.cpu_count() or 1)
 
 
 def local_size(workers: int | None, threads: int, jobs: int, cores: int | None = None) -> tuple[int, list[str]]:
