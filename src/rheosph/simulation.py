@@ -58,7 +58,6 @@ class Simulation:
         self.scene = scene
         self.threads = ThreadTuner(threads)
         pc, mat, tc = scene.particles, scene.material, scene.time
-        dt_scene = float(tc.dt) if tc.mode == "fixed" else float(tc.dt_max)
         projection = scene.solver == "implicit"
         warmup.start_background(warmup.profile_for(scene))  # a fresh install: a second compiler
         init = build_particles(scene)
@@ -90,7 +89,8 @@ class Simulation:
         self.particles.mu[:] = mu0
 
         pressure = (PressureProjection if projection else EquationOfState).from_config(scene.pressure, rho_wall)
-        visc = viscosity.from_config(scene.viscosity, mat, self.spacing, self.h, kid, dt_scene, implicit=projection)
+        visc = viscosity.from_config(scene.viscosity, mat, self.spacing, self.h, kid, tc.largest_step,
+                                     implicit=projection)
         self.implicit_viscosity = visc.implicit
         confine = BoxConfinement(
             [(b.min, b.max, b.n_layers(pc.smoothing_ratio) * self.spacing, b.face_flags())
@@ -206,15 +206,14 @@ class Simulation:
         tol = 1e-9 * max(self._dt, 1e-12)
         last = None if max_steps is None else self.step_count + int(max_steps)
         while self.time < end - tol and (last is None or self.step_count < last):
-            if not self._control.fixed and self.time + self._dt > end - tol:
-                self._dt = end - self.time
-            elif not self._control.fixed and self.time + 2.0 * self._dt > end:
+            left = end - self.time
+            if not self._control.fixed and left < 2.0 * self._dt:
                 # two even steps to the end rather than a full one and a sliver: the density
                 # solve removes the compression it finds within the step it is given, so a
                 # sliver of a step turns an error of eta into a velocity kick of order
                 # eta spacing / dt (measured: a tank at rest with the Table 3 fluid whose
                 # kinetic energy jumped 1.97 times in the last step)
-                self._dt = 0.5 * (end - self.time)
+                self._dt = left if left < self._dt + tol else 0.5 * left
             t_next = self.time + self._dt
             shear = t_next >= end - tol or any(
                 cb.wants_fields(t_next) if hasattr(cb, "wants_fields") else True for cb in callbacks)

@@ -216,10 +216,8 @@ def profile_for(scene) -> str:
     solved implicitly, ``"explicit"`` otherwise."""
     from .viscosity import solves_implicitly
 
-    tc = scene.time
-    dt = float(tc.dt) if tc.mode == "fixed" else float(tc.dt_max)
-    implicit = solves_implicitly(scene.viscosity, scene.material, float(scene.particles.h), dt,
-                                 scene.solver == "implicit")
+    implicit = solves_implicitly(scene.viscosity, scene.material, float(scene.particles.h),
+                                 scene.time.largest_step, scene.solver == "implicit")
     return "implicit" if implicit else "explicit"
 
 
@@ -243,10 +241,15 @@ def start_background(profile: str):
     _started.add(profile)
     if usable_cores() < 2 or not is_cold(profile):
         return None
-    _worker = subprocess.Popen([sys.executable, "-m", "rheosph.warmup", "_worker", profile],
-                               stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                               env=dict(os.environ, **{ENV_SWITCH: "0"}))
+    _worker = _spawn("_worker", profile)
     return _worker
+
+
+def _spawn(*args):
+    """``python -m rheosph.warmup ARGS`` in the background, silent, starting no worker itself."""
+    return subprocess.Popen([sys.executable, "-m", "rheosph.warmup", *args], stdin=subprocess.DEVNULL,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            env=dict(os.environ, **{ENV_SWITCH: "0"}))
 
 
 def background_running() -> bool:
@@ -277,10 +280,7 @@ def compile_everything(processes: int, progress=None) -> int:
     one and ``processes - 1`` others, each taking every ``processes``-th entry). Returns the
     number of entries."""
     entries = _all_entries()
-    env = dict(os.environ, **{ENV_SWITCH: "0"})
-    others = [subprocess.Popen([sys.executable, "-m", "rheosph.warmup", "_share", str(k), str(processes)],
-                               stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                               env=env) for k in range(1, processes)]
+    others = [_spawn("_share", str(k), str(processes)) for k in range(1, processes)]
     try:
         compile_entries(entries[0::processes], progress)
     finally:

@@ -24,7 +24,7 @@ from pathlib import Path
 from rich.console import Console
 from rich.text import Text
 
-from rheosph.cli.progress import RunMonitor, first_step_note, make_progress
+from rheosph.cli.progress import SETUP_NOTE, RunMonitor, first_step_note, make_progress
 from rheosph.cli.signals import SignalGuard, Stopped
 from rheosph.errors import CheckpointError, SimulationError, UsageError
 from rheosph.io import FrameWriter, ProbeWriter, StatsWriter, probes_from_scene, write_config
@@ -382,8 +382,7 @@ class _Run:
         out = self.out_dir
         self.scene = scene
         show = not self.args.quiet and self.console.is_terminal
-        with self.console.status(first_step_note(True).replace("...", ": setting up the scene..."))\
-                if show and _cold_cache(scene) else contextlib.nullcontext():
+        with self.console.status(SETUP_NOTE) if show and _cold_cache(scene) else contextlib.nullcontext():
             sim = _make_simulation(scene, getattr(self.args, "threads", "auto"))
         if path is not None:
             try:

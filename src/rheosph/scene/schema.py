@@ -627,6 +627,11 @@ class TimeConfig(_Model):
     dt_min: float = _field(1e-6, "Smallest adaptive step; <= dt_max", unit="s", ge=1e-9)
     dt_max: float = _field(5e-3, "Largest adaptive step; >= dt_min", unit="s", ge=1e-9, le=1)
 
+    @property
+    def largest_step(self) -> float:
+        """The largest step the scene asks for [s]: ``dt`` in fixed mode, ``dt_max`` in adaptive."""
+        return float(self.dt) if self.mode == "fixed" else float(self.dt_max)
+
     @field_validator("dt_max")
     @classmethod
     def _dt_max_above_dt_min(cls, value: float, info: ValidationInfo) -> float:

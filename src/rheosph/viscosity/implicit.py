@@ -24,11 +24,11 @@ diagonal, in Numba kernels. One pass per Picard update stores the matrix as one 
 weight per fluid pair and five numbers per particle for the wall term
 (``sph.viscous.laplacian_assemble``), and each application of A is then a gather of the
 neighbours' velocities (``laplacian_apply``; on the paper's column about 0.25 ms a call on 2
-threads, against 0.7-1.1 ms for recomputing the weights, measured). CG starts from v** + dt (the last step's implicit viscous
-acceleration) and stops when the residual is ``tolerance`` times the residual of u = b, the
-size of the step's viscous correction, or at most ``ROUNDOFF_FLOOR`` |b|. mu is frozen per Picard update;
-``nonlinear_iterations`` > 1 re-evaluates mu(gamma_dot) (and grad v) with the new velocity
-and solves again.
+threads, against 0.7-1.1 ms for recomputing the weights, measured). CG starts from v** + dt
+(the last step's implicit viscous acceleration) and stops when the residual is ``tolerance``
+times the residual of u = b, the size of the step's viscous correction, or at most
+``ROUNDOFF_FLOOR`` |b|. mu is frozen per Picard update; ``nonlinear_iterations`` > 1
+re-evaluates mu(gamma_dot) (and grad v) with the new velocity and solves again.
 
 Paper deviations. (1) Divergence: the strain-rate form of Eq. 10 written as the adjoint of
 the gradient (A = M + dt G^T mu G, also symmetric; now ``tests/naive.py``) was tried first:
