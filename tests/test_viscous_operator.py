@@ -16,7 +16,8 @@ import numpy as np
 
 from rheosph import Simulation, load_scene
 from rheosph.sph import laplacian_viscous_accel
-from rheosph.sph.viscous import corrected_shear_rate, laplacian_apply, laplacian_assemble, transpose_stress_accel
+from rheosph.sph.viscous import (corrected_shear_rate, laplacian_apply, laplacian_assemble, laplacian_local_scale,
+                                 laplacian_local_scale_transpose, transpose_stress_accel)
 
 MU0 = 1000.0  # [Pa s]
 
@@ -51,12 +52,16 @@ def _errors(n):
                          d.vol_b, 1.0, d.period, True, np.zeros(d.n), grad, 0.0)
     tr = np.zeros_like(x)
     transpose_stress_accel(d.x, rho, mu, grad, d.ff_start, d.ff_idx, d.ff_f, d.m, d.period, tr)
-    # the implicit solve takes the same term from the sweep that stores its matrix
-    fused = np.zeros_like(x)
-    laplacian_assemble(d.x, rho, mu, d.xb, *d.fluid_factor_lists, d.m, d.psi_b, 1.0, d.h, d.period, 1e-3, scale, 0.0,
-                       np.zeros(d.ff_idx.shape[0], dtype=np.float32), np.zeros((d.n, 5)), np.zeros((d.n, 3)), grad,
-                       True, fused)
-    np.testing.assert_allclose(fused, tr, rtol=0.0, atol=1e-12 * np.abs(tr).max())
+    # the implicit solve takes the same term, and the Laplacian's local normalisation, from one sweep
+    # (rest densities that make every row an interior one, then every row a free-surface one)
+    for rho0, interior in ((rho.min(), True), (2.0 * rho.max(), False)):
+        fused, s_fused, s_alone = np.zeros_like(x), np.zeros(d.n), np.zeros(d.n)
+        args = (d.xb, *d.fluid_factor_lists, d.m, d.vol_b, d.h, d.period, rho0, 0.5)
+        laplacian_local_scale_transpose(d.x, rho, mu, grad, *args, s_fused, fused)
+        laplacian_local_scale(d.x, rho, *args, s_alone)
+        np.testing.assert_allclose(fused, tr, rtol=0.0, atol=1e-12 * np.abs(tr).max())
+        np.testing.assert_allclose(s_fused, s_alone, rtol=1e-14)
+        assert np.all(s_alone != 0.5) if interior else np.all(s_alone == 0.5)
     ref = np.abs(exact).max()
     return np.abs(lap - exact).max() / ref, np.abs(lap + tr - exact).max() / ref
 
@@ -115,10 +120,17 @@ def test_implicit_matrix_is_symmetric_positive_definite_and_its_diagonal_exact()
     print(f"{d.n} particles: eigenvalues of A in [{lam.min():.4f}, {lam.max():.1f}]")
     diag = np.zeros((d.n, 3))
     weight, coef = np.zeros(d.ff_idx.shape[0], dtype=np.float32), np.zeros((d.n, 5))
+    u, v = np.random.default_rng(3).standard_normal((2, d.n, 3))
+    au, av = np.zeros((d.n, 3)), np.zeros((d.n, 3))
     laplacian_assemble(d.x, sim.particles.rho, mu, d.xb, *d.fluid_factor_lists, d.m, d.psi_b, 1.0, d.h,
                        d.period, dt, np.full(d.n, sim._stepper.viscosity.scale), sim._stepper.viscosity.wall_face,
-                       weight, coef, diag, np.zeros((0, 9)), False, np.zeros((0, 3)))
+                       weight, coef, diag, u, v, 2, au, av)
     np.testing.assert_allclose(diag.ravel(), np.diag(A), rtol=1e-12)
+    # A u and A v of the assembling sweep are the stored matrix's (laplacian_apply)
+    for vec, fused in ((u, au), (v, av)):
+        ref = np.zeros((d.n, 3))
+        laplacian_apply(vec, d.ff_start, d.ff_idx, weight, coef, dt, ref)
+        np.testing.assert_allclose(fused, ref, rtol=0.0, atol=1e-12 * np.abs(ref).max())
     # the stored matrix (float32 pair weights) applied column by column: A to float32 rounding,
     # and exactly symmetric (w_ij and w_ji are the same float)
     S = np.zeros_like(A)

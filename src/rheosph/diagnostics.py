@@ -6,6 +6,7 @@ import numpy as np
 from numba import njit
 
 from ._numba import SERIAL
+from .linalg import dot
 
 
 PHASES = ("neighbors", "density", "pressure", "viscosity", "rest")
@@ -39,8 +40,10 @@ class StepStats:
 
 
 def kinetic_energy(m: float, v: np.ndarray) -> float:
-    """Total kinetic energy 1/2 m sum |v|^2 [J] of particles of mass m [kg]."""
-    return 0.5 * m * float(np.einsum("ij,ij->", v, v))
+    """Total kinetic energy 1/2 m sum |v|^2 [J] of particles of mass m [kg] (``linalg.dot``:
+    parallel, and the same on any thread count)."""
+    v = np.ascontiguousarray(v, dtype=np.float64)
+    return 0.5 * m * (dot(v, v) if v.shape[0] else 0.0)
 
 
 @njit(**SERIAL)

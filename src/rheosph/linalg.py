@@ -15,7 +15,7 @@ from numba import njit, prange
 
 from ._numba import DEVICE, PARALLEL, SERIAL
 
-__all__ = ["CGResult", "conjugate_gradient", "dot", "residual"]
+__all__ = ["CGResult", "combine", "conjugate_gradient", "dot", "residual"]
 
 
 def _flat(a):
@@ -74,6 +74,20 @@ def dot(a, b) -> float:
     spin beside Numba's (measured: the paper's column took 60 ms a step on 2 threads instead
     of 11 with one np.vdot a step)."""
     return _dot(_flat(a), _flat(b))
+
+
+@njit(**PARALLEL)
+def _combine(out, a, beta, b, scale):
+    for k in prange(out.shape[0]):
+        out[k] = (a[k] + beta * b[k]) * scale
+
+
+def combine(out, a, beta, b, scale=1.0):
+    """out = (a + beta b) scale over all entries of C-contiguous (N, 3) arrays, in one
+    parallel pass (``out`` may be ``a`` or ``b``): NumPy's ``out[:] = a; out += beta * b``
+    makes three passes and a temporary, about 30 us each on 13,671 particles."""
+    _combine(_flat(out), _flat(a), float(beta), _flat(b), float(scale))
+    return out
 
 
 @njit(**PARALLEL)

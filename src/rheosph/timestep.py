@@ -15,6 +15,7 @@ import numpy as np
 
 from .diagnostics import StepStats, check_particles, kinetic_energy
 from .errors import SimulationError
+from .linalg import combine
 from .neighbors import NeighborList
 from .sph import Discretisation, density_alpha_walls, within_support
 
@@ -244,7 +245,7 @@ class Stepper:
     def advect(self, state, dt: float, index: int, t: float) -> int:
         """x(t + dt) = x + dt v(t + dt) (symplectic Euler), kept inside box containers and
         wrapped on periodic axes, then checked; the number of confined particles."""
-        state.x += dt * state.v
+        combine(state.x, state.x, dt, state.v)
         confined = self.confine(state.x, state.v) if self.confine is not None else 0
         for a in range(3):
             if self.periodic[a]:

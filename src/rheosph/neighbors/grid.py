@@ -127,16 +127,31 @@ def any_point_near(cells: CellIndex, grid: Grid, x: np.ndarray) -> bool:
     or ``x`` holds a NaN or an infinity (the query then decides)."""
     if cells.order.shape[0] == 0 or x.shape[0] == 0:
         return cells.order.shape[0] > 0 and x.shape[0] > 0
-    if np.any(grid.period > 0.0):
+    if grid.period.max() > 0.0:
         return True
     xmin, xmax = _bounds(x)
-    if not (np.all(np.isfinite(xmin)) and np.all(np.isfinite(xmax))):
-        return True
-    first = np.clip(np.floor((xmin - grid.lo) / grid.cell).astype(np.int64) - 1, 0, grid.dims - 1)
-    last = np.clip(np.floor((xmax - grid.lo) / grid.cell).astype(np.int64) + 1, 0, grid.dims - 1)
-    cx, cy = np.meshgrid(np.arange(first[0], last[0] + 1), np.arange(first[1], last[1] + 1), indexing="ij")
-    column = (cx * grid.dims[1] + cy) * grid.dims[2]
-    return bool(np.any(cells.start[column + last[2] + 1] > cells.start[column + first[2]]))
+    return _any_in_box(cells.start, grid.lo, grid.cell, grid.dims, xmin, xmax)
+
+
+@njit(**SERIAL)
+def _any_in_box(start, lo, cell, dims, xmin, xmax):
+    """``any_point_near``'s test (one call, not a dozen NumPy ones: it runs every step):
+    whether a cell of the box [xmin, xmax] (3,) [m] widened by one cell (edges ``cell`` (3,)
+    [m]) holds a point; True when a bound is not finite."""
+    first = np.empty(3, dtype=np.int64)
+    last = np.empty(3, dtype=np.int64)
+    for a in range(3):
+        if not (math.isfinite(xmin[a]) and math.isfinite(xmax[a])):
+            return True
+        # clamped as floats first: a far point's cell index would overflow an integer
+        first[a] = int(min(max(math.floor((xmin[a] - lo[a]) / cell[a]) - 1.0, 0.0), dims[a] - 1.0))
+        last[a] = int(min(max(math.floor((xmax[a] - lo[a]) / cell[a]) + 1.0, 0.0), dims[a] - 1.0))
+    for cx in range(first[0], last[0] + 1):
+        for cy in range(first[1], last[1] + 1):
+            column = (cx * dims[1] + cy) * dims[2]
+            if start[column + last[2] + 1] > start[column + first[2]]:
+                return True
+    return False
 
 
 @njit(**PARALLEL)

@@ -145,35 +145,91 @@ def laplacian_local_scale(x, rho, xb, ff_start, ff_idx, ff_f, fb_start, fb_idx, 
         xi2 = x[i, 2]
         acc = 0.0
         for s in range(np.uint64(ff_start[i]), np.uint64(ff_start[i + 1])):
-            dx, dy, dz = pair_offset(xi0, xi1, xi2, x, np.uint64(ff_idx[s]), per)
-            r2 = dx * dx + dy * dy + dz * dz
-            acc -= m / rho[np.uint64(ff_idx[s])] * ff_f[s] * r2 * r2 / (r2 + eps2)
-        for s in range(np.uint64(fb_start[i]), np.uint64(fb_start[i + 1])):
-            dx, dy, dz = pair_offset(xi0, xi1, xi2, xb, np.uint64(fb_idx[s]), per)
-            r2 = dx * dx + dy * dy + dz * dz
-            acc -= vol_b[np.uint64(fb_idx[s])] * fb_f[s] * r2 * r2 / (r2 + eps2)
-        out[i] = 3.0 / acc if acc > 0.0 else fallback
+            j = np.uint64(ff_idx[s])
+            acc = _scale_pair(acc, xi0, xi1, xi2, x, j, m / rho[j], ff_f[s], per, eps2)
+        out[i] = _scale_finish(acc, x, xb, fb_start, fb_idx, fb_f, vol_b, i, per, eps2, fallback)
 
 
 @njit(**DEVICE)
-def transpose_stress_pair(xi0, xi1, xi2, i, mu_i, x, rho, mu, grad, j, m, ff_f, s, per):
-    """Fluid neighbour j's term V_j (T_j - T_i)_al gradW_ij,a [Pa/m] of ``transpose_stress_accel``
-    (before the division by rho_i), T_al = mu grad[3 a + l], for i at ``xi0, xi1, xi2``."""
+def _scale_pair(acc, xi0, xi1, xi2, y, j, vol, f, per, eps2):
+    """acc - V_j (dW/r) r^4 / (r^2 + eps2): neighbour j's (at ``y[j]``, volume ``vol``, factor
+    ``f``) term of the sum behind ``laplacian_local_scale``."""
+    dx, dy, dz = pair_offset(xi0, xi1, xi2, y, j, per)
+    r2 = dx * dx + dy * dy + dz * dz
+    return acc - vol * f * r2 * r2 / (r2 + eps2)
+
+
+@njit(**DEVICE)
+def _scale_finish(acc, x, xb, fb_start, fb_idx, fb_f, vol_b, i, per, eps2, fallback):
+    """s_i of ``laplacian_local_scale`` from the fluid pairs' sum ``acc``: the wall terms
+    added, then 3 / sum (``fallback`` where the sum is not positive)."""
+    for s in range(np.uint64(fb_start[i]), np.uint64(fb_start[i + 1])):
+        b = np.uint64(fb_idx[s])
+        acc = _scale_pair(acc, x[i, 0], x[i, 1], x[i, 2], xb, b, vol_b[b], fb_f[s], per, eps2)
+    return 3.0 / acc if acc > 0.0 else fallback
+
+
+@njit(**PARALLEL)
+def laplacian_local_scale_transpose(x, rho, mu, grad, xb, ff_start, ff_idx, ff_f, fb_start, fb_idx, fb_f, m, vol_b, h,
+                                    period, rho0, fallback, out, acc_t):
+    """``laplacian_local_scale`` into ``out`` and ``transpose_stress_accel`` of ``grad`` (N, 9)
+    and ``mu`` into ``acc_t`` (N, 3) [m/s^2] in one traversal of the pairs (the same device
+    functions as those two kernels: the implicit solve's first sweep of a step)."""
+    per = (period[0], period[1], period[2])
+    eps2 = MORRIS_EPS * h * h
+    for i in prange(x.shape[0]):
+        xi0 = x[i, 0]
+        xi1 = x[i, 1]
+        xi2 = x[i, 2]
+        acc = 0.0
+        t = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+        for s in range(np.uint64(ff_start[i]), np.uint64(ff_start[i + 1])):
+            j = np.uint64(ff_idx[s])
+            acc = _scale_pair(acc, xi0, xi1, xi2, x, j, m / rho[j], ff_f[s], per, eps2)
+            t = transpose_stress_pair(xi0, xi1, xi2, x, rho, mu, grad, j, m, ff_f, s, per, t)
+        acc_t[i, 0], acc_t[i, 1], acc_t[i, 2] = transpose_stress_finish(t, i, mu, rho, grad)
+        out[i] = fallback if rho[i] < LOCAL_SCALE_MIN_DENSITY * rho0 else \
+            _scale_finish(acc, x, xb, fb_start, fb_idx, fb_f, vol_b, i, per, eps2, fallback)
+
+
+@njit(**DEVICE)
+def transpose_stress_pair(xi0, xi1, xi2, x, rho, mu, grad, j, m, ff_f, s, per, acc):
+    """Fluid neighbour j's share of ``transpose_stress_accel`` for i at ``xi0, xi1, xi2``, added
+    to ``acc`` (six sums, returned): V_j T_j,al gradW_ij,a [Pa/m] (three, l = 0, 1, 2) and
+    V_j gradW_ij [1/m] (three), T_al = mu grad[3 a + l]. ``transpose_stress_finish`` turns them
+    into the difference form sum_j V_j (T_j - T_i)_al gradW_ij,a: row i's own tensor enters
+    once per particle, not once per pair (its nine loads and products in the pair loop made
+    the sweep 2.7 times as long as the Laplacian's normalisation sweep, measured on the
+    paper's column)."""
     dx, dy, dz = pair_offset(xi0, xi1, xi2, x, j, per)
     f = m / rho[j] * ff_f[s]
-    mu_j = mu[j]
-    # (T_j - T_i)_al gradW_a with gradW = f (dx, dy, dz)
-    return (f * ((mu_j * grad[j, 0] - mu_i * grad[i, 0]) * dx + (mu_j * grad[j, 3] - mu_i * grad[i, 3]) * dy
-                 + (mu_j * grad[j, 6] - mu_i * grad[i, 6]) * dz),
-            f * ((mu_j * grad[j, 1] - mu_i * grad[i, 1]) * dx + (mu_j * grad[j, 4] - mu_i * grad[i, 4]) * dy
-                 + (mu_j * grad[j, 7] - mu_i * grad[i, 7]) * dz),
-            f * ((mu_j * grad[j, 2] - mu_i * grad[i, 2]) * dx + (mu_j * grad[j, 5] - mu_i * grad[i, 5]) * dy
-                 + (mu_j * grad[j, 8] - mu_i * grad[i, 8]) * dz))
+    fm = f * mu[j]
+    gx = f * dx
+    gy = f * dy
+    gz = f * dz
+    return (acc[0] + fm * (grad[j, 0] * dx + grad[j, 3] * dy + grad[j, 6] * dz),
+            acc[1] + fm * (grad[j, 1] * dx + grad[j, 4] * dy + grad[j, 7] * dz),
+            acc[2] + fm * (grad[j, 2] * dx + grad[j, 5] * dy + grad[j, 8] * dz),
+            acc[3] + gx, acc[4] + gy, acc[5] + gz)
+
+
+@njit(**DEVICE)
+def transpose_stress_finish(acc, i, mu, rho, grad):
+    """a_i [m/s^2] of ``transpose_stress_accel`` from the six sums of ``transpose_stress_pair``:
+    (sum_j V_j T_j gradW_ij - T_i sum_j V_j gradW_ij) / rho_i."""
+    mu_i = mu[i]
+    sx = mu_i * acc[3]
+    sy = mu_i * acc[4]
+    sz = mu_i * acc[5]
+    inv = 1.0 / rho[i]
+    return ((acc[0] - (grad[i, 0] * sx + grad[i, 3] * sy + grad[i, 6] * sz)) * inv,
+            (acc[1] - (grad[i, 1] * sx + grad[i, 4] * sy + grad[i, 7] * sz)) * inv,
+            (acc[2] - (grad[i, 2] * sx + grad[i, 5] * sy + grad[i, 8] * sz)) * inv)
 
 
 @njit(**PARALLEL)
 def laplacian_assemble(x, rho, mu, xb, ff_start, ff_idx, ff_f, fb_start, fb_idx, fb_f, m, psi_b, wall, h, period, dt,
-                       scale, face, weight, wall_coef, out, grad, stress, acc_t):
+                       scale, face, weight, wall_coef, out, u, v, applied, out_u, out_v):
     """The implicit matrix A = I - dt L_mu of ``sph.laplacian_viscous_accel`` with static walls,
     stored for ``laplacian_apply``, and its Jacobi diagonal, from the same device functions
     (``sph.operators.morris_pair_weight``, ``morris_wall_weight``):
@@ -189,9 +245,12 @@ def laplacian_assemble(x, rho, mu, xb, ff_start, ff_idx, ff_f, fb_start, fb_idx,
     weights are symmetric (w_ij and w_ji come from the same arithmetic), so A stays symmetric
     in float32; their rounding (1e-7 relative) is far below any CG tolerance. Storing them makes
     each application of A a gather of v_j and one weight per pair instead of the weight's six
-    loads and its arithmetic. With ``stress``, the same sweep also writes the deferred
-    (grad v)^T acceleration of ``transpose_stress_accel`` from ``grad`` (N, 9) into ``acc_t``
-    (N, 3) [m/s^2]: one traversal of the pairs instead of two."""
+    loads and its arithmetic.
+
+    ``applied`` (0, 1 or 2): the same sweep also writes A u into ``out_u`` (1 and 2) and A v
+    into ``out_v`` (2), u and v (N, 3) [m/s], as ``laplacian_apply`` would from the stored
+    matrix (the weights rounded to float32 first, so the results are the same): the solve's
+    first residuals without a sweep of their own."""
     per = (period[0], period[1], period[2])
     eps2 = MORRIS_EPS * h * h
     for i in prange(x.shape[0]):
@@ -202,24 +261,20 @@ def laplacian_assemble(x, rho, mu, xb, ff_start, ff_idx, ff_f, fb_start, fb_idx,
         rho_i = rho[i]
         s_i = scale[i]
         acc = 0.0
-        tx = 0.0
-        ty = 0.0
-        tz = 0.0
+        au = (0.0, 0.0, 0.0)
+        av = (0.0, 0.0, 0.0)
+        ui = (u[i, 0], u[i, 1], u[i, 2]) if applied > 0 else au  # u_i, v_i in registers: the
+        vi = (v[i, 0], v[i, 1], v[i, 2]) if applied > 1 else av  # stores to weight may alias them
         for s in range(np.uint64(ff_start[i]), np.uint64(ff_start[i + 1])):
             j = np.uint64(ff_idx[s])
             w = morris_pair_weight(xi0, xi1, xi2, s_i, mu_i, rho_i, x, scale, mu, rho, j, m, ff_f, s, per, eps2)
-            weight[s] = w
+            w32 = np.float32(w)
+            weight[s] = w32
             acc += w
-            if stress:
-                ux, uy, uz = transpose_stress_pair(xi0, xi1, xi2, i, mu_i, x, rho, mu, grad, j, m, ff_f, s, per)
-                tx += ux
-                ty += uy
-                tz += uz
-        if stress:
-            inv = 1.0 / rho_i
-            acc_t[i, 0] = tx * inv
-            acc_t[i, 1] = ty * inv
-            acc_t[i, 2] = tz * inv
+            if applied > 0:
+                au = _apply_pair(au, ui, u, j, np.float64(w32))
+            if applied > 1:
+                av = _apply_pair(av, vi, v, j, np.float64(w32))
         wb = 0.0  # sum_b w_ib beta_ib
         wn = 0.0  # sum_b w_ib (beta_ib - 1)
         nx = 0.0
@@ -241,27 +296,40 @@ def laplacian_assemble(x, rho, mu, xb, ff_start, ff_idx, ff_f, fb_start, fb_idx,
         out[i, 0] = 1.0 - dt * (acc + wb - wn * nx * nx)
         out[i, 1] = 1.0 - dt * (acc + wb - wn * ny * ny)
         out[i, 2] = 1.0 - dt * (acc + wb - wn * nz * nz)
+        if applied > 0:
+            out_u[i, 0], out_u[i, 1], out_u[i, 2] = _apply_finish(u, i, au, wall_coef, dt)
+        if applied > 1:
+            out_v[i, 0], out_v[i, 1], out_v[i, 2] = _apply_finish(v, i, av, wall_coef, dt)
+
+
+@njit(**DEVICE)
+def _apply_pair(acc, ui, u, j, w):
+    """acc + w (u_i - u_j): one pair of a row of L u (``ui``: u_i's three components, held
+    in registers by the caller)."""
+    return (acc[0] + w * (ui[0] - u[j, 0]), acc[1] + w * (ui[1] - u[j, 1]), acc[2] + w * (ui[2] - u[j, 2]))
+
+
+@njit(**DEVICE)
+def _apply_finish(u, i, a, wall_coef, dt):
+    """Row i of A u from the fluid pairs' sum ``a`` = sum_j w_ij (u_i - u_j) and the row's wall
+    coefficients: u_i - dt (a + WB u_i - WN (u_i . n) n)."""
+    ui0 = u[i, 0]
+    ui1 = u[i, 1]
+    ui2 = u[i, 2]
+    wb = wall_coef[i, 0]
+    wn = wall_coef[i, 1] * (ui0 * wall_coef[i, 2] + ui1 * wall_coef[i, 3] + ui2 * wall_coef[i, 4])
+    return (ui0 - dt * (a[0] + wb * ui0 - wn * wall_coef[i, 2]), ui1 - dt * (a[1] + wb * ui1 - wn * wall_coef[i, 3]),
+            ui2 - dt * (a[2] + wb * ui2 - wn * wall_coef[i, 4]))
 
 
 @njit(**DEVICE)
 def _apply_row(u, i, ff_start, ff_idx, weight, wall_coef, dt):
     """Row i of A u (``laplacian_apply``)."""
-    ui0 = u[i, 0]
-    ui1 = u[i, 1]
-    ui2 = u[i, 2]
-    ax = 0.0
-    ay = 0.0
-    az = 0.0
+    a = (0.0, 0.0, 0.0)
+    ui = (u[i, 0], u[i, 1], u[i, 2])
     for s in range(np.uint64(ff_start[i]), np.uint64(ff_start[i + 1])):
-        j = np.uint64(ff_idx[s])
-        w = np.float64(weight[s])
-        ax += w * (ui0 - u[j, 0])
-        ay += w * (ui1 - u[j, 1])
-        az += w * (ui2 - u[j, 2])
-    wb = wall_coef[i, 0]
-    wn = wall_coef[i, 1] * (ui0 * wall_coef[i, 2] + ui1 * wall_coef[i, 3] + ui2 * wall_coef[i, 4])
-    return (ui0 - dt * (ax + wb * ui0 - wn * wall_coef[i, 2]), ui1 - dt * (ay + wb * ui1 - wn * wall_coef[i, 3]),
-            ui2 - dt * (az + wb * ui2 - wn * wall_coef[i, 4]))
+        a = _apply_pair(a, ui, u, np.uint64(ff_idx[s]), np.float64(weight[s]))
+    return _apply_finish(u, i, a, wall_coef, dt)
 
 
 @njit(**PARALLEL)
@@ -272,15 +340,6 @@ def laplacian_apply(u, ff_start, ff_idx, weight, wall_coef, dt, out):
     and one float32 weight per pair."""
     for i in prange(u.shape[0]):
         out[i, 0], out[i, 1], out[i, 2] = _apply_row(u, i, ff_start, ff_idx, weight, wall_coef, dt)
-
-
-@njit(**PARALLEL)
-def laplacian_apply_two(u, v, ff_start, ff_idx, weight, wall_coef, dt, out_u, out_v):
-    """A u into ``out_u`` and A v into ``out_v`` (``laplacian_apply``) in one sweep: the second
-    row finds the pair list and the weights in the cache."""
-    for i in prange(u.shape[0]):
-        out_u[i, 0], out_u[i, 1], out_u[i, 2] = _apply_row(u, i, ff_start, ff_idx, weight, wall_coef, dt)
-        out_v[i, 0], out_v[i, 1], out_v[i, 2] = _apply_row(v, i, ff_start, ff_idx, weight, wall_coef, dt)
 
 
 @njit(**PARALLEL)
@@ -303,17 +362,7 @@ def transpose_stress_accel(x, rho, mu, grad, ff_start, ff_idx, ff_f, m, period, 
         xi0 = x[i, 0]
         xi1 = x[i, 1]
         xi2 = x[i, 2]
-        mu_i = mu[i]
-        ax = 0.0
-        ay = 0.0
-        az = 0.0
+        t = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
         for s in range(np.uint64(ff_start[i]), np.uint64(ff_start[i + 1])):
-            tx, ty, tz = transpose_stress_pair(xi0, xi1, xi2, i, mu_i, x, rho, mu, grad, np.uint64(ff_idx[s]), m, ff_f,
-                                               s, per)
-            ax += tx
-            ay += ty
-            az += tz
-        inv = 1.0 / rho[i]
-        out[i, 0] = ax * inv
-        out[i, 1] = ay * inv
-        out[i, 2] = az * inv
+            t = transpose_stress_pair(xi0, xi1, xi2, x, rho, mu, grad, np.uint64(ff_idx[s]), m, ff_f, s, per, t)
+        out[i, 0], out[i, 1], out[i, 2] = transpose_stress_finish(t, i, mu, rho, grad)

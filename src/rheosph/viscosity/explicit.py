@@ -12,7 +12,8 @@ from numba import njit, prange
 from .._numba import PARALLEL
 from ..rheology.shear import frob6
 from ..sph import laplacian_viscous_accel, morris_lattice_scale, strain_rate
-from ..sph.viscous import corrected_shear_rate, laplacian_local_scale, transpose_stress_accel
+from ..sph.viscous import (corrected_shear_rate, laplacian_local_scale, laplacian_local_scale_transpose,
+                           transpose_stress_accel)
 
 
 @njit(**PARALLEL)
@@ -146,14 +147,17 @@ class ExplicitViscosity:
                 _shear_rate_of_rows(self._gamma, gamma_dot)
                 mu[:] = self.dynamic_factor * self.model.viscosity(gamma_dot)
         if np.any(mu):
-            if self.normalisation == "local":
-                laplacian_local_scale(d.x, rho, d.xb, *d.fluid_factor_lists, d.m, d.vol_b, d.h, d.period,
-                                      self.rho0, self.scale, self._scale)
+            args = (d.xb, *d.fluid_factor_lists, d.m, d.vol_b, d.h, d.period, self.rho0, self.scale, self._scale)
+            if self.normalisation == "local" and stress:  # both in one sweep
+                laplacian_local_scale_transpose(d.x, rho, mu, self._grad, *args, self._acc_t)
+            elif self.normalisation == "local":
+                laplacian_local_scale(d.x, rho, *args)
+            elif stress:
+                transpose_stress_accel(d.x, rho, mu, self._grad, d.ff_start, d.ff_idx, d.ff_f, d.m, d.period,
+                                       self._acc_t)
             laplacian_viscous_accel(d.x, v, rho, mu, d.xb, d.vb, d.wb, *d.fluid_factor_lists, d.m, d.psi_b,
                                     self.wall, d.h, d.period, self._acc, self._scale, self.wall_face)
             if stress:
-                transpose_stress_accel(d.x, rho, mu, self._grad, d.ff_start, d.ff_idx, d.ff_f, d.m, d.period,
-                                       self._acc_t)
                 self._acc += self._acc_t
             v += dt * self._acc
         return 0, 0.0

@@ -46,10 +46,10 @@ import math
 
 import numpy as np
 
-from ..linalg import conjugate_gradient, dot, residual
+from ..linalg import combine, conjugate_gradient, dot, residual
 from ..sph import laplacian_viscous_accel, morris_lattice_scale, strain_rate
-from ..sph.viscous import (corrected_shear_rate, laplacian_apply, laplacian_apply_two, laplacian_assemble,
-                           laplacian_local_scale)
+from ..sph.viscous import (corrected_shear_rate, laplacian_apply, laplacian_assemble, laplacian_local_scale,
+                           laplacian_local_scale_transpose, transpose_stress_accel)
 from .explicit import wall_face
 
 #: CG also stops once |b - A u| <= ROUNDOFF_FLOOR |b|: a viscous correction that small is the
@@ -101,7 +101,6 @@ class ImplicitViscosity:
         self.wall = float(wall)
         self._n = -1
         self._weight = np.zeros(0, dtype=np.float32)  # the stored pair weights of A (``_assemble``)
-        self._no_grad = np.zeros((0, 9))
 
     #: the solve is implicit: no viscous limit on the step (``time_step_limit``)
     implicit = True
@@ -158,17 +157,30 @@ class ImplicitViscosity:
                                 d.psi_b, self.wall, d.h, d.period, self._acc, self._scale, self.wall_face)
         return self._acc
 
-    def _assemble(self, d, rho, mu, dt, grad=None):
+    def _assemble(self, d, rho, mu, dt, b, u=None):
         """A = I - dt L_mu (static walls) stored for ``_operator``, and diag(A), CG's
-        preconditioner, into ``self._diag`` (``sph.viscous.laplacian_assemble``); with the last
-        step's velocity gradient ``grad`` (N, 9), in the same sweep the deferred (grad v)^T
-        acceleration into ``self._acc_t``."""
+        preconditioner, into ``self._diag`` (``sph.viscous.laplacian_assemble``); in the same
+        sweep A b into ``self._au`` and, given ``u``, A u into ``self._au2``."""
         npairs = d.ff_idx.shape[0]
         if self._weight.shape[0] < npairs:
             self._weight = np.zeros(int(1.25 * npairs) + 16, dtype=np.float32)
         laplacian_assemble(d.x, rho, mu, d.xb, *d.fluid_factor_lists, d.m, d.psi_b, self.wall, d.h, d.period, dt,
-                           self._scale, self.wall_face, self._weight, self._wall_coef, self._diag,
-                           self._no_grad if grad is None else grad, grad is not None, self._acc_t)
+                           self._scale, self.wall_face, self._weight, self._wall_coef, self._diag, b,
+                           b if u is None else u, 1 if u is None else 2, self._au, self._au2)
+
+    def _normalise_and_transpose(self, d, rho, mu, grad, first):
+        """The deferred (grad v)^T acceleration of ``grad`` (N, 9) into ``self._acc_t``, and on
+        the ``first`` Picard update the local normalisation of the Laplacian into
+        ``self._scale`` in the same sweep (``grad`` None: the normalisation alone)."""
+        local = first and self.normalisation == "local"
+        args = (d.xb, *d.fluid_factor_lists, d.m, d.vol_b, d.h, d.period, self.rho0, self.scale, self._scale)
+        if grad is None:
+            if local:
+                laplacian_local_scale(d.x, rho, *args)
+        elif local:
+            laplacian_local_scale_transpose(d.x, rho, mu, grad, *args, self._acc_t)
+        else:
+            transpose_stress_accel(d.x, rho, mu, grad, d.ff_start, d.ff_idx, d.ff_f, d.m, d.period, self._acc_t)
 
     def _operator(self, d, u, dt):
         """A u = u - dt a_mu(u) into ``self._au`` (the matrix of the solve, as ``_assemble`` stored
@@ -207,7 +219,6 @@ class ImplicitViscosity:
         self._scratch(n)
         b, r, p = self._b, self._r, self._p
         self._v0[:] = v  # v**
-        b[:] = v
         u = v
         total = 0
         rel = 0.0
@@ -215,9 +226,6 @@ class ImplicitViscosity:
         moving = self.wall != 0.0 and bool(np.any(d.vb))
         if moving and self._zero.shape[0] != n:
             self._zero = np.zeros((n, 3))
-        if self.normalisation == "local":
-            laplacian_local_scale(d.x, rho, d.xb, *d.fluid_factor_lists, d.m, d.vol_b, d.h, d.period, self.rho0,
-                                  self.scale, self._scale)
         for k in range(self.nonlinear_iterations):
             if k == 0 and (self.shear_rate == "corrected" or stress):
                 # mu from the shear rate of the last step's solved velocity (written below):
@@ -230,33 +238,34 @@ class ImplicitViscosity:
                 if stress:
                     self._strain(d, u, rho, grad_v)
             if not np.any(mu):
+                if k == 0:
+                    b[:] = u  # no viscosity: u = v**, and no viscous acceleration
                 break
-            self._assemble(d, rho, mu, dt, grad_v if stress else None)
-            b[:] = self._v0
+            self._normalise_and_transpose(d, rho, mu, grad_v if stress else None, k == 0)
             if stress:
                 # the (grad v)^T part, deferred: from the last gradient, on the right-hand side
-                b += dt * self._acc_t
+                combine(b, self._v0, dt, self._acc_t)
+            else:
+                b[:] = self._v0
             if moving:
                 # moving walls: a_mu(u) = L u + c with c = a_mu(0) at the walls' velocity
                 b += dt * self._wall_drive(d, rho, mu)
-            # the scale of the stopping rule: the residual of u = b, |dt a_mu(b)| (+ the deferred part)
             warm = k == 0 and self.warm_start and a_visc is not None and a_visc.shape[0] == n
             if k == 0:
-                u[:] = b
                 if warm:
-                    u += dt * a_visc  # the warm start v** + dt a_visc
+                    combine(u, b, dt, a_visc)  # the warm start v** + dt a_visc
+                else:
+                    u[:] = b
+            # the matrix, and in its sweep A b (the residual of u = b, |dt a_mu(b)| (+ the
+            # deferred part): the scale of the stopping rule) and A u (the start's residual)
+            self._assemble(d, rho, mu, dt, b, u if warm else None)
+            rr0 = residual(b, b, self._au, r)
             rr = None
             if warm:
-                # A b (the scale) and A u (the start's residual) in one sweep
-                laplacian_apply_two(b, u, d.ff_start, d.ff_idx, self._weight, self._wall_coef, dt, self._au,
-                                    self._au2)
-                rr0 = residual(b, b, self._au, r)
                 if rr0 != 0.0:
                     rr = residual(b, u, self._au2, r)
-            else:
-                rr0 = residual(b, b, self._operator(d, b, dt), r)
-                if k == 0:
-                    rr = rr0  # u = b: r holds the start's residual already
+            elif k == 0:
+                rr = rr0  # u = b: r holds the start's residual already
             if rr0 == 0.0:
                 if k == 0:
                     u[:] = b
@@ -273,6 +282,5 @@ class ImplicitViscosity:
             gamma_dot[:] = self._gamma[:, 0]
         if a_visc is not None and a_visc.shape[0] == n:
             # the implicit part of the step's viscous acceleration, (u - b) / dt: the next warm start
-            np.subtract(u, b, out=a_visc)
-            a_visc /= dt
+            combine(a_visc, u, -1.0, b, 1.0 / dt)
         return total, rel
