@@ -120,17 +120,10 @@ def test_implicit_matrix_is_symmetric_positive_definite_and_its_diagonal_exact()
     print(f"{d.n} particles: eigenvalues of A in [{lam.min():.4f}, {lam.max():.1f}]")
     diag = np.zeros((d.n, 3))
     weight, coef = np.zeros(d.ff_idx.shape[0], dtype=np.float32), np.zeros((d.n, 5))
-    u, v = np.random.default_rng(3).standard_normal((2, d.n, 3))
-    au, av = np.zeros((d.n, 3)), np.zeros((d.n, 3))
     laplacian_assemble(d.x, sim.particles.rho, mu, d.xb, *d.fluid_factor_lists, d.m, d.psi_b, 1.0, d.h,
                        d.period, dt, np.full(d.n, sim._stepper.viscosity.scale), sim._stepper.viscosity.wall_face,
-                       weight, coef, diag, u, v, 2, au, av)
+                       weight, coef, diag)
     np.testing.assert_allclose(diag.ravel(), np.diag(A), rtol=1e-12)
-    # A u and A v of the assembling sweep are the stored matrix's (laplacian_apply)
-    for vec, fused in ((u, au), (v, av)):
-        ref = np.zeros((d.n, 3))
-        laplacian_apply(vec, d.ff_start, d.ff_idx, weight, coef, dt, ref)
-        np.testing.assert_allclose(fused, ref, rtol=0.0, atol=1e-12 * np.abs(ref).max())
     # the stored matrix (float32 pair weights) applied column by column: A to float32 rounding,
     # and exactly symmetric (w_ij and w_ji are the same float)
     S = np.zeros_like(A)

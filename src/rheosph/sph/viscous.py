@@ -229,7 +229,7 @@ def transpose_stress_finish(acc, i, mu, rho, grad):
 
 @njit(**PARALLEL)
 def laplacian_assemble(x, rho, mu, xb, ff_start, ff_idx, ff_f, fb_start, fb_idx, fb_f, m, psi_b, wall, h, period, dt,
-                       scale, face, weight, wall_coef, out, u, v, applied, out_u, out_v):
+                       scale, face, weight, wall_coef, out):
     """The implicit matrix A = I - dt L_mu of ``sph.laplacian_viscous_accel`` with static walls,
     stored for ``laplacian_apply``, and its Jacobi diagonal, from the same device functions
     (``sph.operators.morris_pair_weight``, ``morris_wall_weight``):
@@ -245,12 +245,10 @@ def laplacian_assemble(x, rho, mu, xb, ff_start, ff_idx, ff_f, fb_start, fb_idx,
     weights are symmetric (w_ij and w_ji come from the same arithmetic), so A stays symmetric
     in float32; their rounding (1e-7 relative) is far below any CG tolerance. Storing them makes
     each application of A a gather of v_j and one weight per pair instead of the weight's six
-    loads and its arithmetic.
-
-    ``applied`` (0, 1 or 2): the same sweep also writes A u into ``out_u`` (1 and 2) and A v
-    into ``out_v`` (2), u and v (N, 3) [m/s], as ``laplacian_apply`` would from the stored
-    matrix (the weights rounded to float32 first, so the results are the same): the solve's
-    first residuals without a sweep of their own."""
+    loads and its arithmetic. Applying A to the solve's first two vectors in this sweep as
+    well was slower than ``laplacian_apply_two`` after it (2.2 against 1.1 + 0.8 ms on the
+    paper's column, in one process: the extra sums and branches in the pair loop cost more
+    than a second traversal)."""
     per = (period[0], period[1], period[2])
     eps2 = MORRIS_EPS * h * h
     for i in prange(x.shape[0]):
@@ -261,20 +259,11 @@ def laplacian_assemble(x, rho, mu, xb, ff_start, ff_idx, ff_f, fb_start, fb_idx,
         rho_i = rho[i]
         s_i = scale[i]
         acc = 0.0
-        au = (0.0, 0.0, 0.0)
-        av = (0.0, 0.0, 0.0)
-        ui = (u[i, 0], u[i, 1], u[i, 2]) if applied > 0 else au  # u_i, v_i in registers: the
-        vi = (v[i, 0], v[i, 1], v[i, 2]) if applied > 1 else av  # stores to weight may alias them
         for s in range(np.uint64(ff_start[i]), np.uint64(ff_start[i + 1])):
             j = np.uint64(ff_idx[s])
             w = morris_pair_weight(xi0, xi1, xi2, s_i, mu_i, rho_i, x, scale, mu, rho, j, m, ff_f, s, per, eps2)
-            w32 = np.float32(w)
-            weight[s] = w32
+            weight[s] = w
             acc += w
-            if applied > 0:
-                au = _apply_pair(au, ui, u, j, np.float64(w32))
-            if applied > 1:
-                av = _apply_pair(av, vi, v, j, np.float64(w32))
         wb = 0.0  # sum_b w_ib beta_ib
         wn = 0.0  # sum_b w_ib (beta_ib - 1)
         nx = 0.0
@@ -296,10 +285,6 @@ def laplacian_assemble(x, rho, mu, xb, ff_start, ff_idx, ff_f, fb_start, fb_idx,
         out[i, 0] = 1.0 - dt * (acc + wb - wn * nx * nx)
         out[i, 1] = 1.0 - dt * (acc + wb - wn * ny * ny)
         out[i, 2] = 1.0 - dt * (acc + wb - wn * nz * nz)
-        if applied > 0:
-            out_u[i, 0], out_u[i, 1], out_u[i, 2] = _apply_finish(u, i, au, wall_coef, dt)
-        if applied > 1:
-            out_v[i, 0], out_v[i, 1], out_v[i, 2] = _apply_finish(v, i, av, wall_coef, dt)
 
 
 @njit(**DEVICE)
@@ -340,6 +325,15 @@ def laplacian_apply(u, ff_start, ff_idx, weight, wall_coef, dt, out):
     and one float32 weight per pair."""
     for i in prange(u.shape[0]):
         out[i, 0], out[i, 1], out[i, 2] = _apply_row(u, i, ff_start, ff_idx, weight, wall_coef, dt)
+
+
+@njit(**PARALLEL)
+def laplacian_apply_two(u, v, ff_start, ff_idx, weight, wall_coef, dt, out_u, out_v):
+    """A u into ``out_u`` and A v into ``out_v`` (``laplacian_apply``) in one sweep: the second
+    row finds the pair list and the weights in the cache."""
+    for i in prange(u.shape[0]):
+        out_u[i, 0], out_u[i, 1], out_u[i, 2] = _apply_row(u, i, ff_start, ff_idx, weight, wall_coef, dt)
+        out_v[i, 0], out_v[i, 1], out_v[i, 2] = _apply_row(v, i, ff_start, ff_idx, weight, wall_coef, dt)
 
 
 @njit(**PARALLEL)

@@ -48,8 +48,8 @@ import numpy as np
 
 from ..linalg import combine, conjugate_gradient, dot, residual
 from ..sph import laplacian_viscous_accel, morris_lattice_scale, strain_rate
-from ..sph.viscous import (corrected_shear_rate, laplacian_apply, laplacian_assemble, laplacian_local_scale,
-                           laplacian_local_scale_transpose, transpose_stress_accel)
+from ..sph.viscous import (corrected_shear_rate, laplacian_apply, laplacian_apply_two, laplacian_assemble,
+                           laplacian_local_scale, laplacian_local_scale_transpose, transpose_stress_accel)
 from .explicit import wall_face
 
 #: CG also stops once |b - A u| <= ROUNDOFF_FLOOR |b|: a viscous correction that small is the
@@ -157,16 +157,14 @@ class ImplicitViscosity:
                                 d.psi_b, self.wall, d.h, d.period, self._acc, self._scale, self.wall_face)
         return self._acc
 
-    def _assemble(self, d, rho, mu, dt, b, u=None):
+    def _assemble(self, d, rho, mu, dt):
         """A = I - dt L_mu (static walls) stored for ``_operator``, and diag(A), CG's
-        preconditioner, into ``self._diag`` (``sph.viscous.laplacian_assemble``); in the same
-        sweep A b into ``self._au`` and, given ``u``, A u into ``self._au2``."""
+        preconditioner, into ``self._diag`` (``sph.viscous.laplacian_assemble``)."""
         npairs = d.ff_idx.shape[0]
         if self._weight.shape[0] < npairs:
             self._weight = np.zeros(int(1.25 * npairs) + 16, dtype=np.float32)
         laplacian_assemble(d.x, rho, mu, d.xb, *d.fluid_factor_lists, d.m, d.psi_b, self.wall, d.h, d.period, dt,
-                           self._scale, self.wall_face, self._weight, self._wall_coef, self._diag, b,
-                           b if u is None else u, 1 if u is None else 2, self._au, self._au2)
+                           self._scale, self.wall_face, self._weight, self._wall_coef, self._diag)
 
     def _normalise_and_transpose(self, d, rho, mu, grad, first):
         """The deferred (grad v)^T acceleration of ``grad`` (N, 9) into ``self._acc_t``, and on
@@ -256,16 +254,20 @@ class ImplicitViscosity:
                     combine(u, b, dt, a_visc)  # the warm start v** + dt a_visc
                 else:
                     u[:] = b
-            # the matrix, and in its sweep A b (the residual of u = b, |dt a_mu(b)| (+ the
-            # deferred part): the scale of the stopping rule) and A u (the start's residual)
-            self._assemble(d, rho, mu, dt, b, u if warm else None)
-            rr0 = residual(b, b, self._au, r)
+            self._assemble(d, rho, mu, dt)
+            # the scale of the stopping rule: the residual of u = b, |dt a_mu(b)| (+ the deferred part)
             rr = None
             if warm:
+                # A b (the scale) and A u (the start's residual) in one sweep
+                laplacian_apply_two(b, u, d.ff_start, d.ff_idx, self._weight, self._wall_coef, dt, self._au,
+                                    self._au2)
+                rr0 = residual(b, b, self._au, r)
                 if rr0 != 0.0:
                     rr = residual(b, u, self._au2, r)
-            elif k == 0:
-                rr = rr0  # u = b: r holds the start's residual already
+            else:
+                rr0 = residual(b, b, self._operator(d, b, dt), r)
+                if k == 0:
+                    rr = rr0  # u = b: r holds the start's residual already
             if rr0 == 0.0:
                 if k == 0:
                     u[:] = b
