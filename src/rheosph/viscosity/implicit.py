@@ -12,7 +12,8 @@ acceleration is split as div(sigma) = div(mu grad v) + div(mu grad v^T):
   present arrangement, ``sph.viscous.laplacian_local_scale``), implicit;
 * div(mu grad v^T) (``viscosity.operator = "stress"``, the default): from the previous
   step's corrected velocity gradient, on the right-hand side (deferred;
-  ``sph.viscous.transpose_stress_accel``, computed in the sweep that stores the matrix).
+  ``sph.viscous.transpose_stress_accel``, computed in the sweep of the local normalisation,
+  ``laplacian_local_scale_transpose``).
 
 For the new velocity u the system
 
