@@ -241,5 +241,8 @@ def test_no_wall_search_where_no_wall_is_near():
         seen.add(near)
     assert seen == {True, False}
     assert any_point_near(cells, grid, np.array([[1.0, 1.0, np.nan]]))
+    # points far outside the grid are clamped into its border cells, not lost to an overflow
+    assert any_point_near(cells, grid, np.array([[1.0, 1.0, -1e300]]))  # below the floor's cells
+    assert not any_point_near(cells, grid, np.array([[1.0, 1.0, 1e300]]))
     periodic = Grid.build(np.zeros(3), np.full(3, 2.0), h, (True, False, False))
     assert any_point_near(bin_points(xb, periodic), periodic, np.array([[1.0, 1.0, 1.9]]))

@@ -143,9 +143,10 @@ def _any_in_box(start, lo, cell, dims, xmin, xmax):
     for a in range(3):
         if not (math.isfinite(xmin[a]) and math.isfinite(xmax[a])):
             return True
-        # clamped as floats first: a far point's cell index would overflow an integer
-        first[a] = int(min(max(math.floor((xmin[a] - lo[a]) / cell[a]) - 1.0, 0.0), dims[a] - 1.0))
-        last[a] = int(min(max(math.floor((xmax[a] - lo[a]) / cell[a]) + 1.0, 0.0), dims[a] - 1.0))
+        # clamped as floats first (np.floor: math.floor gives an int64 in Numba): a far
+        # point's cell index would overflow an integer
+        first[a] = int(min(max(np.floor((xmin[a] - lo[a]) / cell[a]) - 1.0, 0.0), dims[a] - 1.0))
+        last[a] = int(min(max(np.floor((xmax[a] - lo[a]) / cell[a]) + 1.0, 0.0), dims[a] - 1.0))
     for cx in range(first[0], last[0] + 1):
         for cy in range(first[1], last[1] + 1):
             column = (cx * dims[1] + cy) * dims[2]
