@@ -198,9 +198,10 @@ def transpose_stress_pair(xi0, xi1, xi2, x, rho, mu, grad, j, m, ff_f, s, per, a
     to ``acc`` (six sums, returned): V_j T_j,al gradW_ij,a [Pa/m] (three, l = 0, 1, 2) and
     V_j gradW_ij [1/m] (three), T_al = mu grad[3 a + l]. ``transpose_stress_finish`` turns them
     into the difference form sum_j V_j (T_j - T_i)_al gradW_ij,a: row i's own tensor enters
-    once per particle, not once per pair (its nine loads and products in the pair loop made
-    the sweep 2.7 times as long as the Laplacian's normalisation sweep, measured on the
-    paper's column)."""
+    once per particle, not once per pair. (In a sweep that also stores per pair, LLVM did not
+    hoist row i's nine loads out of the pair loop: the sweep that stored the matrix and
+    summed this term took 1.58-1.66 ms on the paper's column with the difference form per
+    pair, 1.29-1.42 ms with this one; docs/performance.md.)"""
     dx, dy, dz = pair_offset(xi0, xi1, xi2, x, j, per)
     f = m / rho[j] * ff_f[s]
     fm = f * mu[j]
