@@ -43,7 +43,7 @@ def kinetic_energy(m: float, v: np.ndarray) -> float:
     """Total kinetic energy 1/2 m sum |v|^2 [J] of particles of mass m [kg] (``linalg.dot``:
     parallel, and the same on any thread count)."""
     v = np.ascontiguousarray(v, dtype=np.float64)
-    return 0.5 * m * (dot(v, v) if v.shape[0] else 0.0)
+    return 0.5 * m * dot(v, v)
 
 
 @njit(**SERIAL)

@@ -289,33 +289,24 @@ def laplacian_assemble(x, rho, mu, xb, ff_start, ff_idx, ff_f, fb_start, fb_idx,
 
 
 @njit(**DEVICE)
-def _apply_pair(acc, ui, u, j, w):
-    """acc + w (u_i - u_j): one pair of a row of L u (``ui``: u_i's three components, held
-    in registers by the caller)."""
-    return (acc[0] + w * (ui[0] - u[j, 0]), acc[1] + w * (ui[1] - u[j, 1]), acc[2] + w * (ui[2] - u[j, 2]))
-
-
-@njit(**DEVICE)
-def _apply_finish(u, i, a, wall_coef, dt):
-    """Row i of A u from the fluid pairs' sum ``a`` = sum_j w_ij (u_i - u_j) and the row's wall
-    coefficients: u_i - dt (a + WB u_i - WN (u_i . n) n)."""
+def _apply_row(u, i, ff_start, ff_idx, weight, wall_coef, dt):
+    """Row i of A u (``laplacian_apply``)."""
     ui0 = u[i, 0]
     ui1 = u[i, 1]
     ui2 = u[i, 2]
+    ax = 0.0
+    ay = 0.0
+    az = 0.0
+    for s in range(np.uint64(ff_start[i]), np.uint64(ff_start[i + 1])):
+        j = np.uint64(ff_idx[s])
+        w = np.float64(weight[s])
+        ax += w * (ui0 - u[j, 0])
+        ay += w * (ui1 - u[j, 1])
+        az += w * (ui2 - u[j, 2])
     wb = wall_coef[i, 0]
     wn = wall_coef[i, 1] * (ui0 * wall_coef[i, 2] + ui1 * wall_coef[i, 3] + ui2 * wall_coef[i, 4])
-    return (ui0 - dt * (a[0] + wb * ui0 - wn * wall_coef[i, 2]), ui1 - dt * (a[1] + wb * ui1 - wn * wall_coef[i, 3]),
-            ui2 - dt * (a[2] + wb * ui2 - wn * wall_coef[i, 4]))
-
-
-@njit(**DEVICE)
-def _apply_row(u, i, ff_start, ff_idx, weight, wall_coef, dt):
-    """Row i of A u (``laplacian_apply``)."""
-    a = (0.0, 0.0, 0.0)
-    ui = (u[i, 0], u[i, 1], u[i, 2])
-    for s in range(np.uint64(ff_start[i]), np.uint64(ff_start[i + 1])):
-        a = _apply_pair(a, ui, u, np.uint64(ff_idx[s]), np.float64(weight[s]))
-    return _apply_finish(u, i, a, wall_coef, dt)
+    return (ui0 - dt * (ax + wb * ui0 - wn * wall_coef[i, 2]), ui1 - dt * (ay + wb * ui1 - wn * wall_coef[i, 3]),
+            ui2 - dt * (az + wb * ui2 - wn * wall_coef[i, 4]))
 
 
 @njit(**PARALLEL)
