@@ -211,6 +211,7 @@ def fake_api(monkeypatch):
 
     monkeypatch.setattr(cli_run, "_load_scene", load)
     monkeypatch.setattr(cli_run, "_make_simulation", make)
+    monkeypatch.setattr(cli_run, "_cold_cache", lambda scene: False)  # FakeScene has no viscosity to profile
     monkeypatch.delenv("RHEOSPH_DEBUG", raising=False)
     return ctl
 

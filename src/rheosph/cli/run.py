@@ -177,10 +177,7 @@ def _cold_cache(scene) -> bool:
     """Whether the run compiles its kernels first (a fresh install; ``rheosph.warmup``)."""
     from rheosph import warmup
 
-    try:
-        return warmup.is_cold(warmup.profile_for(scene))
-    except AttributeError:  # a test's stand-in scene
-        return False
+    return warmup.is_cold(warmup.profile_for(scene))
 
 
 def _make_simulation(scene, threads="auto"):
