@@ -46,7 +46,8 @@ TANK_FLUIDS = {
 }
 #: the density solve's settings under which a viscous fluid at rest stays at rest
 #: (docs/method.md, "Viscous fluids at rest")
-AT_REST = {"pressure.warm_start": True, "pressure.warm_start_factor": 0.9, "pressure.eta": 1e-4}
+AT_REST = {"pressure.warm_start": True, "pressure.warm_start_factor": 0.9, "pressure.eta": 1e-4,
+           "pressure.divergence_eta": 1e-3}
 
 
 def tank_at_rest_scene(layers, fluid="water", overrides=None):
@@ -146,6 +147,25 @@ def test_divergence_minimum_is_its_own_setting():
     assert min(st.pressure_iterations for st in runs["one"]) >= 2
 
 
+def test_divergence_tolerance_is_its_own_setting():
+    """pressure.divergence_eta stops the divergence solve only: in a small dam break at
+    eta = 1e-4 the divergence solve needs more updates than at divergence_eta = 1e-3, while
+    the density solve keeps eta = 1e-4 on every step either way."""
+    runs = {}
+    for key, extra in (("unset", {}), ("loose", {"divergence_eta": 1e-3})):
+        sim = Simulation(load_scene({
+            "particles": {"spacing": 0.02},
+            "fluid": [{"shape": "box", "min": [0, 0, 0], "max": [0.12, 0.12, 0.24]}],
+            "boundary": [{"type": "box", "min": [0, 0, 0], "max": [0.48, 0.12, 0.4]}],
+            "pressure": {"eta": 1e-4, **extra},
+            "time": {"mode": "fixed", "dt": 2e-3, "end": 0.1}}))
+        sim.run()
+        runs[key] = sim.stats
+        assert all(st.density_error_avg <= 1e-4 for st in sim.stats)
+    div = {k: sum(st.divergence_iterations for st in v) for k, v in runs.items()}
+    assert div["loose"] < 0.8 * div["unset"], div
+
+
 def deep_tank(layers_deep, spacing, end, **time):
     """A closed, narrow tank (10 x 6 layers) of water ``layers_deep`` layers deep, at rest."""
     w, d, h = 10 * spacing, 6 * spacing, layers_deep * spacing
@@ -182,7 +202,8 @@ def test_deep_water_column_at_rest_survives_at_the_default_step():
 @pytest.mark.parametrize("fluid", ["table3", "bingham"])
 def test_viscous_fluid_in_a_tank_stays_at_rest(fluid):
     """The 1 m tank at 20 layers with the Table 3 fluid and with a Bingham paste, held for
-    20 sqrt(H/g) under ``AT_REST`` (warm-started density solve, eta = 1e-4): after the first
+    20 sqrt(H/g) under ``AT_REST`` (warm-started density solve, eta = 1e-4, the divergence
+    solve at 1e-3): after the first
     5 sqrt(H/g) max |v| stays below 1e-3 sqrt(gH) (measured about 1e-4) and the kinetic
     energy does not grow (mean over the last sqrt(H/g) against the first after 5 sqrt(H/g)).
     At the defaults (eta = 1e-3, cold solve) the Table 3 tank keeps 1.6e-3 sqrt(gH): each

@@ -225,6 +225,8 @@ def test_error_negative_radius_and_other_ranges():
         minimal(), ["pressure.max_iterations=5", "pressure.divergence_min_iterations=6"])
     assert "pressure.divergence_min_iterations: must be >= 1" in scene_error(
         minimal(), ["pressure.divergence_min_iterations=0"])
+    assert "pressure.divergence_eta: must be > 0 and <= 0.1 (got 0.5)" in scene_error(
+        minimal(), ["pressure.divergence_eta=0.5"])
     # several problems: one line each
     msg = scene_error(minimal(), ["time.cfl=0", "output.interval=-1"])
     assert len(msg.splitlines()) == 3

@@ -101,6 +101,9 @@ class PressureProjection:
         density and the divergence solve alike.
     divergence_min_iterations : int or None
         Least number of updates of the divergence solve (None: ``min_iterations``).
+    divergence_eta : float or None
+        Tolerance of the divergence solve (None: ``eta``): the same average compression,
+        that of one step of the velocity divergence alone.
     warm_start : bool
         Start the density solve from ``warm_start_factor`` times the previous step's
         stiffness (kept per particle, re-sorted with the particles: ``attach``) when the
@@ -116,9 +119,11 @@ class PressureProjection:
     """
 
     def __init__(self, rho_wall_static, eta=1e-3, min_iterations=2, max_iterations=100, warm_start=False,
-                 warm_start_factor=0.5, divergence=True, wall_coverage=0.08, divergence_min_iterations=None):
+                 warm_start_factor=0.5, divergence=True, wall_coverage=0.08, divergence_min_iterations=None,
+                 divergence_eta=None):
         self.rho_wall_static = np.ascontiguousarray(rho_wall_static, dtype=np.float64)
         self.eta = float(eta)
+        self.divergence_eta = self.eta if divergence_eta is None else float(divergence_eta)
         self.min_iterations = int(min_iterations)
         self.max_iterations = int(max_iterations)
         self.divergence_min_iterations = self.min_iterations if divergence_min_iterations is None \
@@ -141,11 +146,11 @@ class PressureProjection:
     def from_config(cls, cfg, rho_wall_static):
         """The projection of a ``[pressure]`` table ``cfg`` (``rheosph.scene.schema.PressureConfig``:
         ``eta``, ``min_iterations``, ``max_iterations``, ``divergence_min_iterations``,
-        ``warm_start``, ``warm_start_factor``) over wall particles with the wall-wall density ``rho_wall_static``
+        ``warm_start``, ``warm_start_factor``, ``divergence_eta``) over wall particles with the wall-wall density ``rho_wall_static``
         (Nb,) [kg/m^3]; the other parameters at their defaults."""
         return cls(rho_wall_static, cfg.eta, cfg.min_iterations, cfg.max_iterations, cfg.warm_start,
                    warm_start_factor=cfg.warm_start_factor,
-                   divergence_min_iterations=cfg.divergence_min_iterations)
+                   divergence_min_iterations=cfg.divergence_min_iterations, divergence_eta=cfg.divergence_eta)
 
     def attach(self, state):
         """Attach the per-particle warm start to ``state`` (``ParticleState.attach``), so that
@@ -213,8 +218,9 @@ class PressureProjection:
         self.pi_wall[self._kept] = 0.0
         self.pi_wall[self._active] = pi[nf:]
 
-    def _iterate(self, d, v, rho, density, dt, rho0, pi, min_iterations, known=False):
-        """Jacobi iterations; ``known``: self._drho already holds D v (first evaluation skipped)."""
+    def _iterate(self, d, v, rho, density, dt, rho0, pi, min_iterations, eta, known=False):
+        """Jacobi iterations to the average compression ``eta``; ``known``: self._drho already
+        holds D v (first evaluation skipped)."""
         nf = d.n
         ntot = self._m
         drho, err, dpi, inv_diag = self._drho[:ntot], self._err[:ntot], self._dpi[:ntot], self._inv_diag[:ntot]
@@ -225,7 +231,7 @@ class PressureProjection:
                 divergence_all(d.x, v, *args, drho[:nf], drho[nf:])
             known = False
             avg = _stiffness_increment(rho, drho, inv_diag, dt, rho0, nf, density, err, dpi) / max(nf, 1)
-            converged = avg <= self.eta
+            converged = avg <= eta
             if (converged and it >= min_iterations) or it >= self.max_iterations:
                 break
             pi += dpi
@@ -239,7 +245,8 @@ class PressureProjection:
         ntot = self._m
         pi = self._pi_div[:ntot]
         pi[:] = 0.0
-        res = self._iterate(d, v, self._rho[:ntot], False, dt, rho0, pi, self.divergence_min_iterations)
+        res = self._iterate(d, v, self._rho[:ntot], False, dt, rho0, pi, self.divergence_min_iterations,
+                            self.divergence_eta)
         self._divergence_step = True  # self._drho holds D v of the final v
         return res
 
@@ -267,7 +274,7 @@ class PressureProjection:
         self._divergence_step = False
         if warm:
             self._warm_start(d, v, dt, pi)
-        res = self._iterate(d, v, self._rho[:ntot], True, dt, rho0, pi, self.min_iterations, known)
+        res = self._iterate(d, v, self._rho[:ntot], True, dt, rho0, pi, self.min_iterations, self.eta, known)
         self._last_iterations = res.iterations
         self._keep(d, pi)
         # The pressure is the multiplier of the whole step's velocity correction: the

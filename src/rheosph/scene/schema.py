@@ -664,6 +664,11 @@ class PressureConfig(_Model):
         None, "Minimum number of iterations of the divergence solve (unset: min_iterations; "
         "SPlisHSPlasH's DFSPH makes at least 1, which saves two sweeps a step but leaves more "
         "velocity noise in a tank at rest)", unit="1", ge=1, le=10000)
+    divergence_eta: float | None = _field(
+        None, "Tolerance of the divergence solve on the average relative compression that the "
+        "velocity divergence would cause over one step (unset: eta). With eta = 1e-4, 1e-3 here "
+        "keeps the density solve's tighter tolerance at nearly the cost of the defaults "
+        "(docs/method.md, \"Viscous fluids at rest\")", unit="1", gt=0, le=0.1)
     stiffness: float = _field(
         1e4, "Explicit solver (solver = \"explicit\"): stiffness k of the equation of state "
         "p = k (rho - rho0) (paper Eq. 7); the speed of sound is sqrt(k)", unit="m^2/s^2", gt=0,
@@ -680,7 +685,8 @@ class PressureConfig(_Model):
         "when the previous step needed more than min_iterations, so that the hydrostatic pressure "
         "is not rebuilt from zero each step (off by default: more velocity noise in a water tank "
         "at rest; with warm_start_factor = 0.9 and eta = 1e-4 a viscous fluid at rest stays at "
-        "rest, docs/method.md); the divergence solve always starts cold", unit="-")
+        "rest, docs/method.md, and divergence_eta = 1e-3 keeps the cost near the defaults); the "
+        "divergence solve always starts cold", unit="-")
     warm_start_factor: float = _field(
         0.5, "Warm start: the fraction of the previous step's stiffness the density solve starts "
         "from (the solve only adds pressure, so below 1 an excess decays; at 1 it never does)",
