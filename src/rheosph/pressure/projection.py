@@ -38,11 +38,12 @@ Additions (the paper is silent on walls and the free surface):
   loose tolerance lets a tank of fluid bounce on its floor.
 * Warm start (off by default, density solve only): ``warm_start_factor`` times the
   previous step's stiffness is applied first, when the previous step iterated past the
-  minimum (and then for 16 steps before a cold step checks again). With increments >= 0 a full warm start could never lower the pressure again;
-  with the factor an excess decays. Warm-starting the divergence solve too threw a particle
-  through the wall of the default dam break (measured), so it starts cold. It saved little
-  pressure work and raised the velocity noise of a settled tank, hence off
-  (docs/method.md, docs/performance.md).
+  minimum (and then for 16 steps before a cold step checks again). With increments >= 0 a
+  full warm start could never lower the pressure again; with the factor an excess decays.
+  Warm-starting the divergence solve too threw a particle through the wall of the default
+  dam break (measured), so it starts cold. It saved little pressure work and raised the
+  velocity noise of a settled tank, hence off (docs/method.md, docs/performance.md).
+* The divergence solve stops at its own tolerance ``divergence_eta`` (unset: ``eta``).
 """
 
 from dataclasses import dataclass
@@ -146,8 +147,9 @@ class PressureProjection:
     def from_config(cls, cfg, rho_wall_static):
         """The projection of a ``[pressure]`` table ``cfg`` (``rheosph.scene.schema.PressureConfig``:
         ``eta``, ``min_iterations``, ``max_iterations``, ``divergence_min_iterations``,
-        ``warm_start``, ``warm_start_factor``, ``divergence_eta``) over wall particles with the wall-wall density ``rho_wall_static``
-        (Nb,) [kg/m^3]; the other parameters at their defaults."""
+        ``divergence_eta``, ``warm_start``, ``warm_start_factor``) over wall particles with the
+        wall-wall density ``rho_wall_static`` (Nb,) [kg/m^3]; the other parameters at their
+        defaults."""
         return cls(rho_wall_static, cfg.eta, cfg.min_iterations, cfg.max_iterations, cfg.warm_start,
                    warm_start_factor=cfg.warm_start_factor,
                    divergence_min_iterations=cfg.divergence_min_iterations, divergence_eta=cfg.divergence_eta)
