@@ -203,21 +203,35 @@ def test_deep_water_column_at_rest_survives_at_the_default_step():
 def test_viscous_fluid_in_a_tank_stays_at_rest(fluid):
     """The 1 m tank at 20 layers with the Table 3 fluid and with a Bingham paste, held for
     20 sqrt(H/g) under ``AT_REST`` (warm-started density solve, eta = 1e-4, the divergence
-    solve at 1e-3): after the first
-    5 sqrt(H/g) max |v| stays below 1e-3 sqrt(gH) (measured about 1e-4) and the kinetic
-    energy does not grow (mean over the last sqrt(H/g) against the first after 5 sqrt(H/g)).
+    solve at 1e-3): after the first 5 sqrt(H/g) max |v| stays below 1e-3 sqrt(gH) (measured
+    about 1e-4) and the kinetic energy does not grow (mean over the last sqrt(H/g) against
+    the first after 5 sqrt(H/g)); the Table 3 tank's interior pressure rises at rho0 g within
+    1 % (measured 1.0039)
     At the defaults (eta = 1e-3, cold solve) the Table 3 tank keeps 1.6e-3 sqrt(gH): each
     step's solve rebuilds the pressure from zero and leaves a compression of order eta,
     which a change of dt turns into a velocity kick."""
     sim = Simulation(tank_at_rest_scene(20, fluid, AT_REST))
     t5, window = 5 * math.sqrt(TANK_H / G), math.sqrt(TANK_H / G)
-    after = []
-    sim.run(callbacks=[lambda sim, st: after.append(
-        (sim.time, st.kinetic_energy, float(np.linalg.norm(sim.particles.v, axis=1).max())))
-        if sim.time >= t5 else None])
+    after, slopes = [], []
+
+    def watch(sim, st):
+        if sim.time < t5:
+            return
+        x, p = sim.particles.x, sim.particles.p
+        after.append((sim.time, st.kinetic_energy, float(np.linalg.norm(sim.particles.v, axis=1).max())))
+        if len(sim.stats) % 20 == 0 and st.dt >= 0.99 * sim.stats[-2].dt:  # full steps only
+            h, top = sim.h, x[:, 2].max()
+            inner = np.all((x[:, :2] > h) & (x[:, :2] < TANK_W - h), axis=1) & (x[:, 2] > h) & (x[:, 2] < top - h)
+            slopes.append(-np.polyfit(x[inner, 2], p[inner], 1)[0] / (RHO0 * G))
+
+    sim.run(callbacks=[watch])
     t, ke, vmax = np.array(after).T
     assert vmax.max() <= 1e-3 * math.sqrt(G * TANK_H)
     assert ke[t >= t[-1] - window].mean() <= 1.5 * ke[t <= t[0] + window].mean()
+    if fluid == "table3":
+        # the interior pressure rises at rho0 g: the multiplier alone (without the lattice's
+        # gradient normalisation, sph.lattice_gradient_scale) rose at 0.984 rho0 g (measured)
+        assert abs(np.mean(slopes) - 1.0) < 0.01, np.mean(slopes)
 
 
 def test_a_run_ends_on_two_even_steps_rather_than_a_sliver():

@@ -297,3 +297,36 @@ def test_morris_laplacian_of_a_quadratic_is_exact_in_the_lattice_interior(kernel
     assert out[1.0][:, 0].mean() / nu == pytest.approx(1.0 / scale, rel=1e-6)
     if (kernel, ratio) == ("cubic_spline", 2.0):
         assert abs(1.0 / scale - 1.0) > 0.01
+
+
+@pytest.mark.parametrize("kernel,ratio", [("cubic_spline", 2.0), ("cubic_spline", 3.0), ("wendland_c2", 2.0)])
+def test_lattice_gradient_scale_is_the_pressure_force_of_a_linear_pressure(kernel, ratio):
+    """On interior lattice particles the pressure acceleration of a linear pressure
+    p = c z is -(c / rho0) M along z, with M = ``lattice_gradient_scale``: 1.0201 at the
+    defaults, so the multiplier that balances gravity is 2 % below rho0 g (H - z) and the
+    projection reports it times M."""
+    from rheosph.sph import lattice_gradient_scale
+
+    kid = kernel_id(kernel)
+    s = 0.05
+    h = ratio * s
+    x = lattice(14, s)
+    rho0, c = 1000.0, -9810.0
+    grid = Grid.build(x.min(0) - h, x.max(0) + h, h)
+    none = np.zeros((0, 3))
+    d = Discretisation.build(x, none, query(x, x, bin_points(x, grid), grid, h),
+                             query(x, none, bin_points(none, grid), grid, h), query(none, x, bin_points(x, grid), grid, h),
+                             1.0, np.zeros(0), np.zeros(0), h, kid, grid.period)
+    W_, dW_ = KERNELS[kernel]
+    m = rho0 / sum(W_(float(np.linalg.norm(k)) * s, h)
+                   for k in np.ndindex(9, 9, 9) for k in [np.array(k) - 4] if np.linalg.norm(k) * s < h)
+    pi = c * x[:, 2] / rho0**2  # pi = p / rho^2 at rho = rho0
+    a = np.zeros_like(x)
+    pressure_accel_walls(d.x, pi, np.zeros(0), d.xb, *d.fluid_factor_lists, m, d.psi_b, d.period, a, 1.0, False)
+    inner = np.all((x > 0.1 + h) & (x < 0.7 - h), axis=1)
+    assert inner.sum() > 8
+    scale = lattice_gradient_scale(s, h, W_, dW_)
+    np.testing.assert_allclose(a[inner, 2], -c / rho0 * scale, rtol=1e-5)  # float32 pair factors
+    np.testing.assert_allclose(a[inner, :2], 0.0, atol=1e-5 * abs(c) / rho0)
+    if (kernel, ratio) == ("cubic_spline", 2.0):
+        assert scale == pytest.approx(1.02007, abs=1e-5)

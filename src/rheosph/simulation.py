@@ -16,7 +16,7 @@ from .kernels import get_kernel, kernel_id
 from .neighbors import NeighborSearch
 from .pressure import EquationOfState, PressureProjection
 from .scene import build_particles
-from .sph import lattice_mass
+from .sph import lattice_gradient_scale, lattice_mass
 from .state import ParticleState
 from .threads import ThreadTuner
 from .timestep import StepControl, Stepper, StepSettings
@@ -88,7 +88,11 @@ class Simulation:
         mu0 = viscosity.zero_shear_viscosity(mat)
         self.particles.mu[:] = mu0
 
-        pressure = (PressureProjection if projection else EquationOfState).from_config(scene.pressure, rho_wall)
+        if projection:
+            pressure = PressureProjection.from_config(
+                scene.pressure, rho_wall, lattice_gradient_scale(self.spacing, self.h, *get_kernel(pc.kernel)))
+        else:
+            pressure = EquationOfState.from_config(scene.pressure, rho_wall)
         visc = viscosity.from_config(scene.viscosity, mat, self.spacing, self.h, kid, tc.largest_step,
                                      implicit=projection)
         self.implicit_viscosity = visc.implicit

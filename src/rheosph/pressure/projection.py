@@ -105,6 +105,14 @@ class PressureProjection:
     divergence_eta : float or None
         Tolerance of the divergence solve (None: ``eta``): the same average compression,
         that of one step of the velocity divergence alone.
+    pressure_scale : float
+        The fluid pressure ``p`` that ``solve`` writes is this factor times the solve's
+        multiplier pi rho^2: ``sph.lattice_gradient_scale``, the factor by which the symmetric
+        pressure force overestimates the gradient of a linear pressure inside the lattice
+        (1.0201 at the defaults). The wall particles' multipliers (``wall_pressure``) are
+        reported as they are: their rows are not interior ones (scaled too, the floor pressure
+        of a settled tank went from 4 to 6 % above rho0 g H, measured). The solve and the
+        velocities do not depend on it.
     warm_start : bool
         Start the density solve from ``warm_start_factor`` times the previous step's
         stiffness (kept per particle, re-sorted with the particles: ``attach``) when the
@@ -121,10 +129,11 @@ class PressureProjection:
 
     def __init__(self, rho_wall_static, eta=1e-3, min_iterations=2, max_iterations=100, warm_start=False,
                  warm_start_factor=0.5, divergence=True, wall_coverage=0.08, divergence_min_iterations=None,
-                 divergence_eta=None):
+                 divergence_eta=None, pressure_scale=1.0):
         self.rho_wall_static = np.ascontiguousarray(rho_wall_static, dtype=np.float64)
         self.eta = float(eta)
         self.divergence_eta = self.eta if divergence_eta is None else float(divergence_eta)
+        self.pressure_scale = float(pressure_scale)
         self.min_iterations = int(min_iterations)
         self.max_iterations = int(max_iterations)
         self.divergence_min_iterations = self.min_iterations if divergence_min_iterations is None \
@@ -144,15 +153,16 @@ class PressureProjection:
         self._warm_streak = 0
 
     @classmethod
-    def from_config(cls, cfg, rho_wall_static):
+    def from_config(cls, cfg, rho_wall_static, pressure_scale=1.0):
         """The projection of a ``[pressure]`` table ``cfg`` (``rheosph.scene.schema.PressureConfig``:
         ``eta``, ``min_iterations``, ``max_iterations``, ``divergence_min_iterations``,
         ``divergence_eta``, ``warm_start``, ``warm_start_factor``) over wall particles with the
-        wall-wall density ``rho_wall_static`` (Nb,) [kg/m^3]; the other parameters at their
-        defaults."""
+        wall-wall density ``rho_wall_static`` (Nb,) [kg/m^3], reporting the pressure times
+        ``pressure_scale``; the other parameters at their defaults."""
         return cls(rho_wall_static, cfg.eta, cfg.min_iterations, cfg.max_iterations, cfg.warm_start,
                    warm_start_factor=cfg.warm_start_factor,
-                   divergence_min_iterations=cfg.divergence_min_iterations, divergence_eta=cfg.divergence_eta)
+                   divergence_min_iterations=cfg.divergence_min_iterations, divergence_eta=cfg.divergence_eta,
+                   pressure_scale=pressure_scale)
 
     def attach(self, state):
         """Attach the per-particle warm start to ``state`` (``ParticleState.attach``), so that
@@ -282,7 +292,10 @@ class PressureProjection:
         # The pressure is the multiplier of the whole step's velocity correction: the
         # divergence solve's share belongs to it too (without it, p in a tank at rest came
         # out 5-10 % below rho g (H - z), the divergence solve carrying the rest).
-        np.multiply(pi[:nf] + self._pi_div[:nf], rho * rho, out=p)
+        # Reported times the lattice's gradient normalisation (pressure_scale): the force of
+        # a linear pressure is that factor too strong on the lattice, so the multiplier that
+        # balances gravity came out 2 % below rho0 g (H - z) (measured in a tank at rest).
+        np.multiply(pi[:nf] + self._pi_div[:nf], self.pressure_scale * rho * rho, out=p)
         return res
 
     def checkpoint_state(self) -> dict:

@@ -17,6 +17,7 @@ periodic axes), ``v_ij = v_i - v_j``, ``gradW_ij = grad_i W(x_ij) = dW(r) x_ij /
 from .context import Discretisation
 from .operators import (
     MORRIS_EPS,
+    lattice_gradient_scale,
     lattice_mass,
     lattice_offsets,
     morris_lattice_scale,
@@ -33,6 +34,7 @@ from .wall_pressure import add_divergence_of_uniform, divergence_all, pressure_a
 
 __all__ = [
     "MORRIS_EPS",
+    "lattice_gradient_scale",
     "lattice_mass",
     "lattice_offsets",
     "morris_lattice_scale",

@@ -462,6 +462,28 @@ def lattice_mass(rho0, spacing, h, W):
     return float(rho0) / s
 
 
+def lattice_gradient_scale(spacing, h, W, dW):
+    """Factor [1] by which the symmetric pressure force overestimates the gradient of a
+    linear pressure at an interior particle of a cubic lattice of ``spacing`` [m] with
+    support ``h`` [m]. For p = c z at uniform density, -sum_k m (p_i + p_k) / rho0^2 gradW_ik
+    is -(c / rho0) M along z, with the lattice's first moment
+
+        M = -V sum_k (dW(|k|) / |k|) k_z^2,   V = 1 / sum_k W(|k|)
+
+    over the lattice offsets k (``lattice_offsets``; V the lattice volume of a particle, as
+    in ``lattice_mass``). M is 1.0201 for the cubic spline at h = 2 spacing, 0.950 for the
+    Wendland C2 kernel: the pressure that balances gravity in the projection is off by that
+    factor from rho0 g (H - z), and ``pressure.PressureProjection`` reports the fluid's
+    pressure times M.
+    ``W``, ``dW``: the kernel's W(r, h) and dW/dr(r, h) (``rheosph.kernels.get_kernel``)."""
+    r, z2 = lattice_offsets(spacing, h)
+    volume = 1.0 / sum(W(float(q), float(h)) for q in r)
+    moment = 0.0
+    for q, zz in zip(r[r > 0.0], z2[r > 0.0]):
+        moment -= volume * float(zz) * dW(float(q), float(h)) / float(q)
+    return float(moment)
+
+
 def morris_lattice_scale(spacing, h, kid):
     """Factor [1] that makes the Morris pair Laplacian exact for a quadratic field in the
     interior of a cubic lattice of ``spacing`` [m] with support ``h`` [m], kernel id ``kid``.
