@@ -157,8 +157,8 @@ class PressureProjection:
         """The projection of a ``[pressure]`` table ``cfg`` (``rheosph.scene.schema.PressureConfig``:
         ``eta``, ``min_iterations``, ``max_iterations``, ``divergence_min_iterations``,
         ``divergence_eta``, ``warm_start``, ``warm_start_factor``) over wall particles with the
-        wall-wall density ``rho_wall_static`` (Nb,) [kg/m^3], reporting the pressure times
-        ``pressure_scale``; the other parameters at their defaults."""
+        wall-wall density ``rho_wall_static`` (Nb,) [kg/m^3], reporting the fluid pressure
+        times ``pressure_scale``; the other parameters at their defaults."""
         return cls(rho_wall_static, cfg.eta, cfg.min_iterations, cfg.max_iterations, cfg.warm_start,
                    warm_start_factor=cfg.warm_start_factor,
                    divergence_min_iterations=cfg.divergence_min_iterations, divergence_eta=cfg.divergence_eta,
