@@ -258,6 +258,26 @@ def _csr(lists):
     return lists.start, lists.idx
 
 
+def _lattice_block(kernel, ratio, rho0):
+    """A 14^3 cubic lattice of spacing s = 0.05 m, support h = ratio s, no walls:
+    (s, h, x, d, m, inner) with its discretisation d, the mass m that puts an interior
+    particle at exactly rho0 (computed here, not by the package) and the mask of the
+    particles more than h inside the block (at least 9)."""
+    s = 0.05
+    h = ratio * s
+    x = lattice(14, s)
+    grid = Grid.build(x.min(0) - h, x.max(0) + h, h)
+    none = np.zeros((0, 3))
+    d = Discretisation.build(x, none, query(x, x, bin_points(x, grid), grid, h),
+                             query(x, none, bin_points(none, grid), grid, h), query(none, x, bin_points(x, grid), grid, h),
+                             1.0, np.zeros(0), np.zeros(0), h, kernel_id(kernel), grid.period)
+    m = rho0 / sum(KERNELS[kernel][0](float(np.linalg.norm(k)) * s, h)
+                   for k in np.ndindex(9, 9, 9) for k in [np.array(k) - 4] if np.linalg.norm(k) * s < h)
+    inner = np.all((x > 0.1 + h) & (x < 0.7 - h), axis=1)
+    assert inner.sum() > 8
+    return s, h, x, d, m, inner
+
+
 @pytest.mark.parametrize("kernel,ratio", [("cubic_spline", 2.0), ("cubic_spline", 3.0), ("wendland_c2", 2.0)])
 def test_morris_laplacian_of_a_quadratic_is_exact_in_the_lattice_interior(kernel, ratio):
     """With ``morris_lattice_scale`` the pair Laplacian of v = (z^2 / 2 + x y, 0, 0) is nu (1, 0, 0)
@@ -267,25 +287,13 @@ def test_morris_laplacian_of_a_quadratic_is_exact_in_the_lattice_interior(kernel
     from rheosph.sph import laplacian_viscous_accel, morris_lattice_scale
 
     kid = kernel_id(kernel)
-    s = 0.05
-    h = ratio * s
-    x = lattice(14, s)
     rho0, nu = 1000.0, 0.3
-    grid = Grid.build(x.min(0) - h, x.max(0) + h, h)
-    ff = query(x, x, bin_points(x, grid), grid, h)
-    d = Discretisation.build(x, np.zeros((0, 3)), ff, query(x, np.zeros((0, 3)), bin_points(np.zeros((0, 3)), grid),
-                             grid, h), query(np.zeros((0, 3)), x, bin_points(x, grid), grid, h),
-                             1.0, np.zeros(0), np.zeros(0), h, kid, grid.period)
-    # lattice mass: an interior particle at exactly rho0
-    m = rho0 / sum(KERNELS[kernel][0](float(np.linalg.norm(k)) * s, h)
-                   for k in np.ndindex(9, 9, 9) for k in [np.array(k) - 4] if np.linalg.norm(k) * s < h)
+    s, h, x, d, m, inner = _lattice_block(kernel, ratio, rho0)
     v = np.zeros_like(x)
     v[:, 0] = 0.5 * x[:, 2] ** 2 + x[:, 0] * x[:, 1]
     rho = np.full(len(x), rho0)
     mu = np.full(len(x), rho0 * nu)
     scale = morris_lattice_scale(s, h, kid)
-    inner = np.all((x > 0.1 + h) & (x < 0.7 - h), axis=1)
-    assert inner.sum() > 8
     out = {}
     for c in (1.0, scale):
         a = np.zeros_like(x)
@@ -307,25 +315,12 @@ def test_lattice_gradient_scale_is_the_pressure_force_of_a_linear_pressure(kerne
     projection reports it times M."""
     from rheosph.sph import lattice_gradient_scale
 
-    kid = kernel_id(kernel)
-    s = 0.05
-    h = ratio * s
-    x = lattice(14, s)
     rho0, c = 1000.0, -9810.0
-    grid = Grid.build(x.min(0) - h, x.max(0) + h, h)
-    none = np.zeros((0, 3))
-    d = Discretisation.build(x, none, query(x, x, bin_points(x, grid), grid, h),
-                             query(x, none, bin_points(none, grid), grid, h), query(none, x, bin_points(x, grid), grid, h),
-                             1.0, np.zeros(0), np.zeros(0), h, kid, grid.period)
-    W_, dW_ = KERNELS[kernel]
-    m = rho0 / sum(W_(float(np.linalg.norm(k)) * s, h)
-                   for k in np.ndindex(9, 9, 9) for k in [np.array(k) - 4] if np.linalg.norm(k) * s < h)
+    s, h, x, d, m, inner = _lattice_block(kernel, ratio, rho0)
     pi = c * x[:, 2] / rho0**2  # pi = p / rho^2 at rho = rho0
     a = np.zeros_like(x)
     pressure_accel_walls(d.x, pi, np.zeros(0), d.xb, *d.fluid_factor_lists, m, d.psi_b, d.period, a, 1.0, False)
-    inner = np.all((x > 0.1 + h) & (x < 0.7 - h), axis=1)
-    assert inner.sum() > 8
-    scale = lattice_gradient_scale(s, h, W_, dW_)
+    scale = lattice_gradient_scale(s, h, *KERNELS[kernel])
     np.testing.assert_allclose(a[inner, 2], -c / rho0 * scale, rtol=1e-5)  # float32 pair factors
     np.testing.assert_allclose(a[inner, :2], 0.0, atol=1e-5 * abs(c) / rho0)
     if (kernel, ratio) == ("cubic_spline", 2.0):

@@ -477,7 +477,7 @@ def lattice_gradient_scale(spacing, h, W, dW):
     pressure times M.
     ``W``, ``dW``: the kernel's W(r, h) and dW/dr(r, h) (``rheosph.kernels.get_kernel``)."""
     r, z2 = lattice_offsets(spacing, h)
-    volume = 1.0 / sum(W(float(q), float(h)) for q in r)
+    volume = lattice_mass(1.0, spacing, h, W)  # m / rho0
     moment = 0.0
     for q, zz in zip(r[r > 0.0], z2[r > 0.0]):
         moment -= volume * float(zz) * dW(float(q), float(h)) / float(q)

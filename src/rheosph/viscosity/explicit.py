@@ -40,6 +40,22 @@ def wall_face(wall_velocity, spacing):
     return 0.5 * spacing if wall_velocity == "extrapolated" else 0.0
 
 
+def normalise_and_transpose(d, rho, mu, grad, local, rho0, fallback, scale, acc_t):
+    """The sweeps ahead of the viscous operator, shared by the explicit step and the implicit
+    solve, in one traversal of the pairs where both are wanted: with ``local`` the Laplacian's
+    local normalisation into ``scale`` (N,) (``sph.viscous.laplacian_local_scale``,
+    ``fallback`` at free surfaces; ``rho0`` [kg/m^3] tells them); with a velocity gradient
+    ``grad`` (N, 9) [1/s] (None: none) the deferred (grad v)^T acceleration of ``mu`` [Pa s]
+    into ``acc_t`` (N, 3) [m/s^2] (``sph.viscous.transpose_stress_accel``)."""
+    args = (d.xb, *d.fluid_factor_lists, d.m, d.vol_b, d.h, d.period, rho0, fallback, scale)
+    if local and grad is not None:
+        laplacian_local_scale_transpose(d.x, rho, mu, grad, *args, acc_t)
+    elif local:
+        laplacian_local_scale(d.x, rho, *args)
+    elif grad is not None:
+        transpose_stress_accel(d.x, rho, mu, grad, d.ff_start, d.ff_idx, d.ff_f, d.m, d.period, acc_t)
+
+
 class ExplicitViscosity:
     """Explicit viscous step.
 
@@ -147,14 +163,8 @@ class ExplicitViscosity:
                 _shear_rate_of_rows(self._gamma, gamma_dot)
                 mu[:] = self.dynamic_factor * self.model.viscosity(gamma_dot)
         if np.any(mu):
-            args = (d.xb, *d.fluid_factor_lists, d.m, d.vol_b, d.h, d.period, self.rho0, self.scale, self._scale)
-            if self.normalisation == "local" and stress:  # both in one sweep
-                laplacian_local_scale_transpose(d.x, rho, mu, self._grad, *args, self._acc_t)
-            elif self.normalisation == "local":
-                laplacian_local_scale(d.x, rho, *args)
-            elif stress:
-                transpose_stress_accel(d.x, rho, mu, self._grad, d.ff_start, d.ff_idx, d.ff_f, d.m, d.period,
-                                       self._acc_t)
+            normalise_and_transpose(d, rho, mu, self._grad if stress else None, self.normalisation == "local",
+                                    self.rho0, self.scale, self._scale, self._acc_t)
             laplacian_viscous_accel(d.x, v, rho, mu, d.xb, d.vb, d.wb, *d.fluid_factor_lists, d.m, d.psi_b,
                                     self.wall, d.h, d.period, self._acc, self._scale, self.wall_face)
             if stress:

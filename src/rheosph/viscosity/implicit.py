@@ -49,9 +49,8 @@ import numpy as np
 
 from ..linalg import combine, conjugate_gradient, dot, residual
 from ..sph import laplacian_viscous_accel, morris_lattice_scale, strain_rate
-from ..sph.viscous import (corrected_shear_rate, laplacian_apply, laplacian_apply_two, laplacian_assemble,
-                           laplacian_local_scale, laplacian_local_scale_transpose, transpose_stress_accel)
-from .explicit import wall_face
+from ..sph.viscous import corrected_shear_rate, laplacian_apply, laplacian_apply_two, laplacian_assemble
+from .explicit import normalise_and_transpose, wall_face
 
 #: CG also stops once |b - A u| <= ROUNDOFF_FLOOR |b|: a viscous correction that small is the
 #: rounding of the velocities, not flow. On the paper's free-falling column the correction was
@@ -167,20 +166,6 @@ class ImplicitViscosity:
         laplacian_assemble(d.x, rho, mu, d.xb, *d.fluid_factor_lists, d.m, d.psi_b, self.wall, d.h, d.period, dt,
                            self._scale, self.wall_face, self._weight, self._wall_coef, self._diag)
 
-    def _normalise_and_transpose(self, d, rho, mu, grad, first):
-        """The deferred (grad v)^T acceleration of ``grad`` (N, 9) into ``self._acc_t``, and on
-        the ``first`` Picard update the local normalisation of the Laplacian into
-        ``self._scale`` in the same sweep (``grad`` None: the normalisation alone)."""
-        local = first and self.normalisation == "local"
-        args = (d.xb, *d.fluid_factor_lists, d.m, d.vol_b, d.h, d.period, self.rho0, self.scale, self._scale)
-        if grad is None:
-            if local:
-                laplacian_local_scale(d.x, rho, *args)
-        elif local:
-            laplacian_local_scale_transpose(d.x, rho, mu, grad, *args, self._acc_t)
-        else:
-            transpose_stress_accel(d.x, rho, mu, grad, d.ff_start, d.ff_idx, d.ff_f, d.m, d.period, self._acc_t)
-
     def _operator(self, d, u, dt):
         """A u = u - dt a_mu(u) into ``self._au`` (the matrix of the solve, as ``_assemble`` stored
         it for this ``dt``, applied)."""
@@ -240,7 +225,9 @@ class ImplicitViscosity:
                 if k == 0:
                     b[:] = u  # no viscosity: u = v**, and no viscous acceleration
                 break
-            self._normalise_and_transpose(d, rho, mu, grad_v if stress else None, k == 0)
+            # the local normalisation on the first Picard update only (mu does not enter it)
+            normalise_and_transpose(d, rho, mu, grad_v if stress else None, k == 0 and self.normalisation == "local",
+                                    self.rho0, self.scale, self._scale, self._acc_t)
             if stress:
                 # the (grad v)^T part, deferred: from the last gradient, on the right-hand side
                 combine(b, self._v0, dt, self._acc_t)
