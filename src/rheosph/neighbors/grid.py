@@ -126,7 +126,7 @@ def any_point_near(cells: CellIndex, grid: Grid, x: np.ndarray) -> bool:
     against those points finds nothing. True whatever the points where an axis is periodic
     or ``x`` holds a NaN or an infinity (the query then decides)."""
     if cells.order.shape[0] == 0 or x.shape[0] == 0:
-        return cells.order.shape[0] > 0 and x.shape[0] > 0
+        return False
     if grid.period.max() > 0.0:
         return True
     xmin, xmax = _bounds(x)
