@@ -17,7 +17,22 @@ than one (docs/performance.md). When another process holds a core, the spinning 
 stall instead; ``rheosph.threads.ThreadTuner`` (``Simulation(threads="auto")``, the
 default) then runs the steps on one thread. rheosph sets no OpenMP variable: the user's
 OMP_WAIT_POLICY / GOMP_SPINCOUNT apply as they are.
+
+The disk cache (``cache=True``). Numba keys a cached kernel on the contents of the file that
+defines it, not of the files whose device functions it inlines: after an edit of
+``sph/operators.py`` the kernels of ``sph/wall_pressure.py`` that inline its
+``pair_offset`` loaded their old machine code from the cache and computed with the old
+function (measured with Numba 0.68.1 on a copy of the package; ``tests/test_cache.py``).
+So at import this module compares a digest of all the package's sources with the one
+stored beside each of its cache folders, and where they differ it deletes that folder's
+cache files (``drop_stale_caches``): after any change to the package every kernel compiles
+anew, once. An installed copy whose files do not change keeps its cache.
+``RHEOSPH_KEEP_CACHE=1`` turns the check off (Numba's own rule alone).
 """
+
+import hashlib
+import os
+from pathlib import Path
 
 FASTMATH = frozenset({"nsz", "arcp", "contract", "afn", "reassoc"})
 
@@ -32,3 +47,81 @@ CALLED = dict(cache=True, fastmath=set(FASTMATH))
 SERIAL = dict(cache=True, fastmath=set(FASTMATH))
 #: options for parallel drivers
 PARALLEL = dict(cache=True, fastmath=set(FASTMATH), parallel=True)
+
+
+#: the package's directory; the file beside each of its cache folders holding the digest
+#: of the sources the cached kernels were compiled from
+PACKAGE = Path(__file__).resolve().parent
+STAMP = "rheosph-sources.sha256"
+
+
+def source_digest(root: Path = PACKAGE) -> str:
+    """sha256 (hex) of the Python sources under ``root``: each file's path relative to it and
+    its bytes, in sorted order."""
+    h = hashlib.sha256()
+    for path in sorted(root.rglob("*.py")):
+        if "__pycache__" in path.parts:
+            continue
+        h.update(path.relative_to(root).as_posix().encode() + b"\0")
+        h.update(path.read_bytes() + b"\0")
+    return h.hexdigest()
+
+
+def cache_folders(root: Path = PACKAGE) -> list:
+    """The folder where Numba keeps the cache of the kernels of each source folder under
+    ``root``, by Numba's own order: under ``NUMBA_CACHE_DIR`` when it is set, else the source
+    folder's ``__pycache__`` when that can be written, else the user-wide cache folder. Where
+    this Numba's naming of the other two cannot be found, only ``__pycache__`` folders."""
+    dirs = sorted({p.parent for p in root.rglob("*.py") if "__pycache__" not in p.parts})
+    try:  # Numba's naming of the other two locations (not public API: guarded)
+        from numba.core import caching, config
+        from numba.misc.appdirs import AppDirs
+
+        def elsewhere(base, d):
+            return Path(base) / caching._CacheLocator.get_suitable_cache_subpath(str(d / "__init__.py"))
+
+        user_dir = config.CACHE_DIR
+        user_wide = AppDirs(appname="numba", appauthor=False).user_cache_dir
+    except Exception:  # noqa: BLE001
+        return [d / "__pycache__" for d in dirs]
+    out = []
+    for d in dirs:
+        if user_dir:
+            out.append(elsewhere(user_dir, d))
+        elif os.access(d / "__pycache__" if (d / "__pycache__").is_dir() else d, os.W_OK):
+            out.append(d / "__pycache__")
+        else:
+            out.append(elsewhere(user_wide, d))
+    return out
+
+
+def drop_stale_caches(root: Path = PACKAGE, folders=None) -> int:
+    """Delete the Numba cache files (``*.nbi``, ``*.nbc``) of every cache folder whose stored
+    digest is not ``source_digest(root)`` (or that has none: a cache of an earlier version),
+    and store the digest there; ``folders``: the folders to look at (default
+    ``cache_folders(root)``; made where missing). Returns the number of files deleted. A
+    folder that cannot be made, read or written is left as it is."""
+    digest = None
+    dropped = 0
+    for folder in cache_folders(root) if folders is None else folders:
+        digest = digest or source_digest(root)
+        stamp = folder / STAMP
+        try:
+            # made here if it is not there yet, so that the caches written into it later
+            # are known to be of these sources
+            folder.mkdir(parents=True, exist_ok=True)
+            if stamp.is_file() and stamp.read_text().strip() == digest:
+                continue
+            for f in list(folder.glob("*.nbi")) + list(folder.glob("*.nbc")):
+                f.unlink(missing_ok=True)
+                dropped += 1
+            tmp = folder / f"{STAMP}.{os.getpid()}"
+            tmp.write_text(digest + "\n")
+            os.replace(tmp, stamp)
+        except OSError:
+            continue
+    return dropped
+
+
+if os.environ.get("RHEOSPH_KEEP_CACHE", "0") != "1":
+    drop_stale_caches()
