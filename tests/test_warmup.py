@@ -75,7 +75,7 @@ def test_the_shipped_list_is_what_the_scene_compiles(profile):
     assert parallel <= listed, sorted(parallel - listed)
 
 
-def test_a_background_compile_is_loaded_from_the_cache_by_the_next_process(tmp_path):
+def test_a_compile_in_another_process_is_loaded_from_the_cache_by_the_next(tmp_path):
     (tmp_path / "warm_probe.py").write_text(textwrap.dedent("""
         from numba import njit
 
@@ -87,7 +87,7 @@ def test_a_background_compile_is_loaded_from_the_cache_by_the_next_process(tmp_p
     listing = tmp_path / "signatures.json"
     listing.write_text(json.dumps({"kernels": {"probe": [["warm_probe", "total", [arg]]]}}))
     env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"), PYTHONPATH=str(tmp_path))
-    r = subprocess.run([sys.executable, "-m", "rheosph.warmup", "_worker", "probe", str(listing)], env=dict(
+    r = subprocess.run([sys.executable, "-m", "rheosph.warmup", "_share", "0", "1", "probe", str(listing)], env=dict(
         env, PYTHONPATH=SRC + os.pathsep + str(tmp_path)), capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr
     out = _run("""
@@ -100,10 +100,13 @@ def test_a_background_compile_is_loaded_from_the_cache_by_the_next_process(tmp_p
     assert out == "6.0 1 True"
 
 
-def test_no_background_process_when_switched_off(monkeypatch):
+def test_no_other_process_when_switched_off_or_warm(monkeypatch):
+    monkeypatch.setattr(warmup, "_prepared", set())
     monkeypatch.setenv(warmup.ENV_SWITCH, "0")
-    monkeypatch.setattr(warmup, "_worker", None)
-    assert warmup.start_background("explicit") is None
+    assert warmup.compile_elsewhere("explicit") == 0
+    monkeypatch.setenv(warmup.ENV_SWITCH, "1")
+    monkeypatch.setattr(warmup, "_cold", {("explicit", warmup.SIGNATURES): False})
+    assert warmup.compile_elsewhere("explicit") == 0
 
 
 def test_rheosph_warmup_command(capsys):
@@ -114,3 +117,44 @@ def test_rheosph_warmup_command(capsys):
     assert main(["warmup", "--processes", "1"]) == 0  # the suite's cache: loads, compiles what is missing
     n = len({json.dumps(e) for p in warmup.PROFILES for e in warmup.load_list(p)})
     assert f"{n} kernels compiled or found" in capsys.readouterr().out
+
+
+#: the first run on a cold cache (``compile_elsewhere`` on a list of one kernel) and the next
+#: one: the pressure solve's ``add_divergence_of_uniform`` on a fixed cloud, whose output
+#: differed in the last bits between a process that compiled it and one that loaded it
+#: (docs/performance.md, "The cache after a change of the sources")
+FIRST_RUN = """
+import json
+import numpy as np
+from pathlib import Path
+from rheosph import warmup
+from rheosph.sph.wall_pressure import add_divergence_of_uniform as kernel
+rng = np.random.default_rng(1)
+n, nb, k = 3000, 900, 18
+x, xb = rng.random((n, 3)), rng.random((nb, 3))
+fb_start = np.arange(0, n * k + 1, k, dtype=np.int64)
+fb_idx = rng.integers(0, nb, n * k).astype(np.int32)
+fb_f = rng.random(n * k).astype(np.float32)
+bf_start = np.zeros(nb + 1, dtype=np.int64)
+args = (x, xb, fb_start, fb_idx, fb_f, bf_start, np.zeros(0, dtype=np.int32), np.zeros(0, dtype=np.float32), 1.0,
+        rng.random(nb), np.zeros(3), np.array([0.3, -0.2, -9.81]), np.zeros(n), np.zeros(nb))
+listing = Path("LISTING")
+if not listing.exists():
+    entry = ["rheosph.sph.wall_pressure", "add_divergence_of_uniform", [warmup.encode(__import__("numba").typeof(a))
+                                                                       for a in args]]
+    listing.write_text(json.dumps({"kernels": {"probe": [entry]}}))
+processes = warmup.compile_elsewhere("probe", listing)
+kernel(*args)
+print(json.dumps({"processes": processes, "hits": sum(kernel.stats.cache_hits.values()),
+                  "out": args[12].tobytes().hex()}))
+"""
+
+
+def test_the_first_run_on_a_cold_cache_computes_with_the_cached_code(tmp_path):
+    env = {k: v for k, v in os.environ.items() if k != warmup.ENV_SWITCH}
+    env["NUMBA_CACHE_DIR"] = str(tmp_path / "cache")
+    listing = str(tmp_path / "signatures.json")
+    first, second = (json.loads(_run(FIRST_RUN.replace("LISTING", listing), env=env)) for _ in range(2))
+    assert first["processes"] >= 1 and second["processes"] == 0
+    assert first["hits"] == 1 == second["hits"]  # both loaded the kernel from the cache
+    assert first["out"] == second["out"]

@@ -59,7 +59,7 @@ class Simulation:
         self.threads = ThreadTuner(threads)
         pc, mat, tc = scene.particles, scene.material, scene.time
         projection = scene.solver == "implicit"
-        warmup.start_background(warmup.profile_for(scene))  # a fresh install: a second compiler
+        warmup.compile_elsewhere(warmup.profile_for(scene))  # a fresh install: compiled by other processes
         init = build_particles(scene)
         self.spacing = float(pc.spacing)
         self.h = float(pc.h)

@@ -3,17 +3,19 @@
 Numba compiles a kernel at its first call, one at a time (its compiler holds a lock), and
 ``cache=True`` keeps the result on disk. On a fresh install the first run of a scene
 therefore spends some 35 s on one core compiling before its first step ends
-(docs/performance.md, "Start-up"). This module lets a second process compile the same
-kernels at the same time:
+(docs/performance.md, "Start-up"). This module has other processes compile them, one per
+core:
 
 * ``signatures.json`` (next to this file) lists, for each kind of scene (a *profile*), the
   kernels its set-up and first steps compile, with their argument types, in the order the
   run first calls them. ``python -m rheosph.warmup record`` writes it anew (each profile is
   recorded in a fresh process with an empty cache);
-* :func:`start_background` (called by ``Simulation`` when the cache is cold) starts one
-  process that compiles the profile's list from its end. The run compiles from the start,
-  and whatever the other process has finished the run loads from the cache instead
-  (Numba looks in its cache before each compile). The two meet in the middle;
+* :func:`compile_elsewhere` (called by ``Simulation`` when the cache is cold) has one process
+  per core compile the profile's list, each every n-th entry, and waits for them; the run
+  then loads the kernels from the cache, as every later run does. A kernel compiled in the
+  process that runs it gave other last bits than the same kernel loaded from the cache
+  (docs/performance.md, "The cache after a change of the sources"): compiled in the run
+  itself, a fresh install's first run differed from its reruns;
 * ``rheosph warmup`` compiles every profile on every core, before any run.
 
 A list that no longer matches the code costs time, not correctness: an entry whose
@@ -21,12 +23,11 @@ function is gone, or whose types the code no longer passes, is compiled for noth
 skipped, and the run compiles what it needs itself. ``tests/test_warmup.py`` checks that
 the shipped list is the one the code compiles now.
 
-``RHEOSPH_COMPILE_WORKER=0`` turns the background process off.
+``RHEOSPH_COMPILE_WORKER=0`` turns the other processes off: the run compiles what it calls.
 """
 
 from __future__ import annotations
 
-import atexit
 import importlib
 import json
 import os
@@ -204,11 +205,10 @@ def is_cached(entry) -> bool:
         return False
 
 
-# --- the background process -----------------------------------------------------------------
+# --- compiling in other processes ------------------------------------------------------------
 
-_worker = None
-_started = set()  # the profiles this process has started (or decided not to start) a worker for
 _cold = {}
+_prepared = set()  # the profiles this process has made sure of (``compile_elsewhere``)
 
 
 def profile_for(scene) -> str:
@@ -221,28 +221,37 @@ def profile_for(scene) -> str:
     return "implicit" if implicit else "explicit"
 
 
-def is_cold(profile: str) -> bool:
-    """Whether Numba's cache lacks the kernels of ``profile`` (its last one is checked; the
-    answer is kept for the process)."""
-    if profile not in _cold:
-        entries = load_list(profile)
-        _cold[profile] = bool(entries) and not is_cached(entries[-1])
-    return _cold[profile]
+def is_cold(profile: str, path: Path = SIGNATURES) -> bool:
+    """Whether Numba's cache lacks the kernels of ``profile`` (of the list file ``path``; its
+    last one is checked, and the answer kept for the process)."""
+    if (profile, path) not in _cold:
+        entries = load_list(profile, path)
+        _cold[profile, path] = bool(entries) and not is_cached(entries[-1])
+    return _cold[profile, path]
 
 
-def start_background(profile: str):
-    """Start the process that compiles ``profile``'s list from its end, when none runs, the
-    cache is cold (``is_cold``, asked once per profile and process), there is more than one core and
-    ``RHEOSPH_COMPILE_WORKER`` is not ``0``. Returns the ``subprocess.Popen`` or None. It
-    ends by itself (at the latest when this process exits)."""
-    global _worker
-    if profile in _started or background_running() or os.environ.get(ENV_SWITCH, "1") == "0":
-        return None
-    _started.add(profile)
-    if usable_cores() < 2 or not is_cold(profile):
-        return None
-    _worker = _spawn("_worker", profile)
-    return _worker
+def compile_elsewhere(profile: str, path: Path = SIGNATURES) -> int:
+    """When Numba's cache lacks ``profile``'s kernels (``is_cold``, asked once per profile and
+    process; ``path``: the list file), compile them in ``usable_cores()`` other processes, each
+    every n-th entry of the list, and wait for them: this process then loads them from the
+    cache. Nothing happens when the cache is warm, a second time for a profile, or with
+    ``RHEOSPH_COMPILE_WORKER=0`` (the run then compiles what it calls). Returns the number of
+    processes that ran."""
+    if (profile, path) in _prepared or os.environ.get(ENV_SWITCH, "1") == "0":
+        return 0
+    _prepared.add((profile, path))
+    if not is_cold(profile, path):
+        return 0
+    n = usable_cores()
+    procs = [_spawn("_share", str(k), str(n), profile, str(path)) for k in range(n)]
+    try:
+        for p in procs:
+            p.wait()
+    finally:  # interrupted (Ctrl-C): no compiler left behind; Numba writes each file under a temporary name first
+        for p in procs:
+            if p.poll() is None:
+                p.terminate()
+    return n
 
 
 def _spawn(*args):
@@ -250,17 +259,6 @@ def _spawn(*args):
     return subprocess.Popen([sys.executable, "-m", "rheosph.warmup", *args], stdin=subprocess.DEVNULL,
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                             env=dict(os.environ, **{ENV_SWITCH: "0"}))
-
-
-def background_running() -> bool:
-    """Whether this process started a compiling process that has not ended."""
-    return bool(_worker) and _worker.poll() is None
-
-
-@atexit.register
-def _stop_worker() -> None:
-    if _worker and _worker.poll() is None:
-        _worker.terminate()  # Numba writes each cache file under a temporary name first
 
 
 def _all_entries() -> list:
@@ -296,11 +294,11 @@ def _main(argv) -> int:
         print(", ".join(f"{k}: {len(v)} kernels" for k, v in lists.items()), f"-> {SIGNATURES}")
     elif cmd == "_record":
         print(json.dumps(_record_here(argv[1], RECORD_STEPS)))
-    elif cmd == "_worker":  # PROFILE [SIGNATURES FILE]
-        compile_entries(load_list(argv[1], Path(argv[2]) if len(argv) > 2 else SIGNATURES)[::-1])
-    elif cmd == "_share":
+    elif cmd == "_share":  # K N [PROFILE [SIGNATURES FILE]]: every N-th entry from the K-th
         k, n = int(argv[1]), int(argv[2])
-        compile_entries(_all_entries()[k::n])
+        entries = load_list(argv[3], Path(argv[4]) if len(argv) > 4 else SIGNATURES) if len(argv) > 3 \
+            else _all_entries()
+        compile_entries(entries[k::n])
     else:
         print(f"unknown command {cmd!r}: record", file=sys.stderr)
         return 2

@@ -49,7 +49,7 @@ def make_progress(console: Console) -> Progress:
 #: shown in the bar until the first step is done, when Numba's cache has the kernels
 FIRST_STEP_NOTE = "first step: loading the compiled kernels..."
 #: the same on a fresh install: Numba compiles the kernels (once; cached in the package's
-#: __pycache__ or NUMBA_CACHE_DIR), on two processes where there are two cores (rheosph.warmup)
+#: __pycache__ or NUMBA_CACHE_DIR), by one process per core while the run waits (rheosph.warmup)
 COMPILING_NOTE = "compiling kernels (first run only, about half a minute)..."
 #: shown while a cold-cache run sets its scene up (the set-up compiles kernels too)
 SETUP_NOTE = "compiling kernels (first run only, about half a minute): setting up the scene..."
