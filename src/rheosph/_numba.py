@@ -101,10 +101,9 @@ def drop_stale_caches(root: Path = PACKAGE, folders=None) -> int:
     and store the digest there; ``folders``: the folders to look at (default
     ``cache_folders(root)``; made where missing). Returns the number of files deleted. A
     folder that cannot be made, read or written is left as it is."""
-    digest = None
+    digest = source_digest(root)
     dropped = 0
     for folder in cache_folders(root) if folders is None else folders:
-        digest = digest or source_digest(root)
         stamp = folder / STAMP
         try:
             # made here if it is not there yet, so that the caches written into it later

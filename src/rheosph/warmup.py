@@ -296,8 +296,10 @@ def _main(argv) -> int:
         print(json.dumps(_record_here(argv[1], RECORD_STEPS)))
     elif cmd == "_share":  # K N [PROFILE [SIGNATURES FILE]]: every N-th entry from the K-th
         k, n = int(argv[1]), int(argv[2])
-        entries = load_list(argv[3], Path(argv[4]) if len(argv) > 4 else SIGNATURES) if len(argv) > 3 \
-            else _all_entries()
+        if len(argv) > 3:
+            entries = load_list(argv[3], Path(argv[4]) if len(argv) > 4 else SIGNATURES)
+        else:
+            entries = _all_entries()
         compile_entries(entries[k::n])
     else:
         print(f"unknown command {cmd!r}: record", file=sys.stderr)
