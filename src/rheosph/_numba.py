@@ -55,24 +55,28 @@ PACKAGE = Path(__file__).resolve().parent
 STAMP = "rheosph-sources.sha256"
 
 
-def source_digest(root: Path = PACKAGE) -> str:
-    """sha256 (hex) of the Python sources under ``root``: each file's path relative to it and
-    its bytes, in sorted order."""
+def _sources(root: Path) -> list:
+    """The Python source files under ``root``, sorted (none from ``__pycache__``)."""
+    return sorted(p for p in root.rglob("*.py") if "__pycache__" not in p.parts)
+
+
+def source_digest(root: Path = PACKAGE, sources=None) -> str:
+    """sha256 (hex) of the Python sources under ``root`` (``sources``: their list, if known):
+    each file's path relative to it and its bytes, in sorted order."""
     h = hashlib.sha256()
-    for path in sorted(root.rglob("*.py")):
-        if "__pycache__" in path.parts:
-            continue
+    for path in _sources(root) if sources is None else sources:
         h.update(path.relative_to(root).as_posix().encode() + b"\0")
         h.update(path.read_bytes() + b"\0")
     return h.hexdigest()
 
 
-def cache_folders(root: Path = PACKAGE) -> list:
+def cache_folders(root: Path = PACKAGE, sources=None) -> list:
     """The folder where Numba keeps the cache of the kernels of each source folder under
     ``root``, by Numba's own order: under ``NUMBA_CACHE_DIR`` when it is set, else the source
     folder's ``__pycache__`` when that can be written, else the user-wide cache folder. Where
-    this Numba's naming of the other two cannot be found, only ``__pycache__`` folders."""
-    dirs = sorted({p.parent for p in root.rglob("*.py") if "__pycache__" not in p.parts})
+    this Numba's naming of the other two cannot be found, only ``__pycache__`` folders.
+    ``sources``: the list of ``_sources(root)``, if known."""
+    dirs = sorted({p.parent for p in (_sources(root) if sources is None else sources)})
     try:  # Numba's naming of the other two locations (not public API: guarded)
         from numba.core import caching, config
         from numba.misc.appdirs import AppDirs
@@ -101,9 +105,10 @@ def drop_stale_caches(root: Path = PACKAGE, folders=None) -> int:
     and store the digest there; ``folders``: the folders to look at (default
     ``cache_folders(root)``; made where missing). Returns the number of files deleted. A
     folder that cannot be made, read or written is left as it is."""
-    digest = source_digest(root)
+    sources = _sources(root)  # one walk of the tree for the digest and the folders
+    digest = source_digest(root, sources)
     dropped = 0
-    for folder in cache_folders(root) if folders is None else folders:
+    for folder in cache_folders(root, sources) if folders is None else folders:
         stamp = folder / STAMP
         try:
             # made here if it is not there yet, so that the caches written into it later
