@@ -28,7 +28,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
 from rheosph import Simulation  # noqa: E402
 from rheosph.probes import sample  # noqa: E402
-from test_hydrostatic import G, RHO0, TANK_FLUIDS as FLUIDS, TANK_H as H, TANK_W as W, tank_at_rest_scene  # noqa: E402
+from test_hydrostatic import (G, RHO0, TANK_FLUIDS as FLUIDS, TANK_H as H, TANK_W as W,  # noqa: E402
+                             tank_at_rest_scene, tank_interior)
 
 
 #: ``--set`` override that makes the tank periodic across x and y (the floor its only wall)
@@ -44,8 +45,7 @@ def pressure_errors(sim):
     """(interior L2, worst floor error) of the pressure, relative to rho g H."""
     p, h = sim.particles, sim.h
     x = p.x
-    top = x[:, 2].max()
-    inner = np.all((x[:, :2] > h) & (x[:, :2] < W - h), axis=1) & (x[:, 2] > h) & (x[:, 2] < top - h)
+    inner = tank_interior(x, h)
     ref = RHO0 * G * (H - x[inner, 2])
     l2 = float(np.sqrt(np.mean((p.p[inner] - ref) ** 2)) / (RHO0 * G * H))
     g = (np.arange(12) + 0.5) * W / 12

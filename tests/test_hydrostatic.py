@@ -50,6 +50,13 @@ AT_REST = {"pressure.warm_start": True, "pressure.warm_start_factor": 0.9, "pres
            "pressure.divergence_eta": 1e-3}
 
 
+def tank_interior(x, h):
+    """Mask of the particles at ``x`` [m] of the tank of ``tank_at_rest_scene`` that lie more
+    than ``h`` [m] from its side walls, its floor and the fluid's top."""
+    top = x[:, 2].max()
+    return np.all((x[:, :2] > h) & (x[:, :2] < TANK_W - h), axis=1) & (x[:, 2] > h) & (x[:, 2] < top - h)
+
+
 def tank_at_rest_scene(layers, fluid="water", overrides=None):
     """The 1 m tank at ``layers`` layers, held for 20 sqrt(H/g), at the defaults."""
     return load_scene({
@@ -220,8 +227,7 @@ def test_viscous_fluid_in_a_tank_stays_at_rest(fluid):
         x, p = sim.particles.x, sim.particles.p
         after.append((sim.time, st.kinetic_energy, float(np.linalg.norm(sim.particles.v, axis=1).max())))
         if len(sim.stats) % 20 == 0 and st.dt >= 0.99 * sim.stats[-2].dt:  # full steps only
-            h, top = sim.h, x[:, 2].max()
-            inner = np.all((x[:, :2] > h) & (x[:, :2] < TANK_W - h), axis=1) & (x[:, 2] > h) & (x[:, 2] < top - h)
+            inner = tank_interior(x, sim.h)
             slopes.append(-np.polyfit(x[inner, 2], p[inner], 1)[0] / (RHO0 * G))
 
     sim.run(callbacks=[watch])
