@@ -13,6 +13,7 @@ import pytest
 from numba import njit, prange, types
 
 import rheosph.rheology as rh
+from rheosph.rheology.base import power
 from rheosph.rheology import (
     MODELS,
     MU_FUNCTION_TYPE,
@@ -385,3 +386,25 @@ def test_docstring_examples():
     for mod in (base, carreau_yasuda, cross, newtonian, power_law, registry, shear, yield_stress):
         result = doctest.testmod(mod)
         assert result.failed == 0, mod.__name__
+
+
+@njit(cache=False)
+def _power_and_pow(x, e, out):
+    for i in range(x.size):
+        out[i, 0] = power(x[i], e)
+        out[i, 1] = x[i] ** e
+
+
+@pytest.mark.parametrize("e", [0.5, -0.5, 1.0, 2.0, -3.0, 3.5, -4.0, 4.0, 0.0, -1.5, 0.3, -0.7, 4.5, -4.5])
+def test_the_models_power_matches_pow_within_a_few_ulps_special_values_included(e):
+    """``rheology.base.power`` (products and sqrt for whole and half exponents up to 4,
+    ``pow`` otherwise) against ``x ** e`` over 600 decades and at 0, inf and NaN."""
+    rng = np.random.default_rng(3)
+    x = np.concatenate([rng.random(2000) * 10.0, np.logspace(-300, 300, 601), [0.0, math.inf, math.nan]])
+    out = np.empty((x.size, 2))
+    _power_and_pow(x, e, out)
+    ours, ref = out[:, 0], out[:, 1]
+    normal = np.isfinite(ref) & (np.abs(ref) >= np.finfo(float).tiny)
+    assert np.all(np.abs(ours[normal] / ref[normal] - 1.0) <= 4 * np.finfo(float).eps)
+    special = ~np.isfinite(ref) | (ref == 0.0)  # 0, inf and NaN exactly as pow gives them
+    assert np.array_equal(ours[special], ref[special], equal_nan=True)

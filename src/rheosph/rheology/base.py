@@ -33,7 +33,7 @@ from typing import Any, ClassVar
 import numpy as np
 from numba import njit, prange, types
 
-from rheosph._numba import PARALLEL
+from rheosph._numba import DEVICE, PARALLEL
 
 __all__ = [
     "MU_SIGNATURE",
@@ -42,6 +42,7 @@ __all__ = [
     "Rheology",
     "RheologyConfigError",
     "param",
+    "power",
 ]
 
 #: signature shared by every ``mu``/``dmu`` device twin: (gamma_dot [1/s], params) -> value
@@ -50,6 +51,36 @@ MU_SIGNATURE = types.float64(types.float64, types.Array(types.float64, 1, "C"))
 MU_FUNCTION_TYPE = types.FunctionType(MU_SIGNATURE)
 
 _F64_1D = types.Array(types.float64, 1, "C")
+
+#: exponents up to this size that are whole or half numbers are evaluated without ``pow``
+POWER_EXACT_MAX = 4.0
+
+
+@njit(**DEVICE)
+def power(x, e):
+    """x ** e for x >= 0 (or NaN), the power of the models' device twins.
+
+    Exponents that are whole or half numbers no larger than POWER_EXACT_MAX in size (the
+    Table 3 fluid's alpha = 0.5 and (n - 1) / alpha = -3, a Carreau alpha = 2, a power law
+    with n = 0.5) are products of x and of sqrt(x), within a few ulps of ``pow`` and a
+    fraction of its cost (``pow`` does not vectorise and took most of the time of the
+    per-particle viscosity on the paper's column); any other exponent goes to ``pow``.
+    0 ** e is 0 for e > 0, 1 for e = 0 and inf for e < 0, as with ``pow``."""
+    a = abs(e)
+    whole = math.floor(a)
+    half = a - whole
+    if a > POWER_EXACT_MAX or (half != 0.0 and half != 0.5):
+        return x ** e
+    if e < 0.0:
+        if x == 0.0:
+            return math.inf
+        x = 1.0 / x  # (1/x)^|e|: no overflow of x^|e| where x^e is still finite
+    y = 1.0
+    for _ in range(int(whole)):
+        y *= x
+    if half != 0.0:
+        y *= math.sqrt(x)
+    return y
 
 
 @njit(types.void(MU_FUNCTION_TYPE, _F64_1D, _F64_1D, _F64_1D), **PARALLEL)

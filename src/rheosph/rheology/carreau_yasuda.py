@@ -18,7 +18,7 @@ from dataclasses import dataclass
 from numba import njit
 
 from rheosph._numba import DEVICE
-from rheosph.rheology.base import Rheology, param
+from rheosph.rheology.base import Rheology, param, power
 
 __all__ = ["CarreauYasuda", "carreau_yasuda_mu", "carreau_yasuda_dmu"]
 
@@ -47,8 +47,8 @@ def carreau_yasuda_mu(gamma_dot, params):
     mu0 = params[0]
     mu_inf = params[1]
     alpha = params[3]
-    u = (params[2] * gamma_dot) ** alpha
-    return mu_inf + (mu0 - mu_inf) * (1.0 + u) ** ((params[4] - 1.0) / alpha)
+    u = power(params[2] * gamma_dot, alpha)
+    return mu_inf + (mu0 - mu_inf) * power(1.0 + u, (params[4] - 1.0) / alpha)
 
 
 @njit(**DEVICE)
@@ -81,12 +81,12 @@ def carreau_yasuda_dmu(gamma_dot, params):
     alpha = params[3]
     n = params[4]
     g = max(gamma_dot, params[5])
-    u = (params[2] * g) ** alpha
+    u = power(params[2] * g, alpha)
     if u <= 1.0:
         frac = u / (1.0 + u)
     else:
         frac = 1.0 / (1.0 + 1.0 / u)
-    return (mu0 - mu_inf) * (n - 1.0) / g * frac * (1.0 + u) ** ((n - 1.0) / alpha)
+    return (mu0 - mu_inf) * (n - 1.0) / g * frac * power(1.0 + u, (n - 1.0) / alpha)
 
 
 @dataclass(frozen=True)

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 from numba import njit
 
 from rheosph._numba import DEVICE
-from rheosph.rheology.base import Rheology, param
+from rheosph.rheology.base import Rheology, param, power
 
 __all__ = ["Cross", "cross_mu", "cross_dmu"]
 
@@ -37,7 +37,7 @@ def cross_mu(gamma_dot, params):
     float
         Viscosity [mu].
     """
-    u = (params[2] * gamma_dot) ** params[3]
+    u = power(params[2] * gamma_dot, params[3])
     return params[1] + (params[0] - params[1]) / (1.0 + u)
 
 
@@ -67,7 +67,7 @@ def cross_dmu(gamma_dot, params):
     """
     n = params[3]
     g = max(gamma_dot, params[4])
-    u = (params[2] * g) ** n
+    u = power(params[2] * g, n)
     t = u if u <= 1.0 else 1.0 / u
     return -(params[0] - params[1]) * n / g * (t / ((1.0 + t) * (1.0 + t)))
 

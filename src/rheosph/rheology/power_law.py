@@ -11,7 +11,7 @@ from dataclasses import dataclass
 from numba import njit
 
 from rheosph._numba import DEVICE
-from rheosph.rheology.base import Rheology, RheologyConfigError, param
+from rheosph.rheology.base import Rheology, RheologyConfigError, param, power
 
 __all__ = ["PowerLaw", "power_law_mu", "power_law_dmu"]
 
@@ -42,7 +42,7 @@ def power_law_mu(gamma_dot, params):
     mu_min = params[2]
     mu_max = params[3]
     if gamma_dot > 0.0:
-        mu = K * gamma_dot ** (n - 1.0)
+        mu = K * power(gamma_dot, n - 1.0)
     elif n < 1.0:
         mu = mu_max
     elif n > 1.0:
@@ -74,7 +74,7 @@ def power_law_dmu(gamma_dot, params):
     if gamma_dot <= 0.0:
         return 0.0
     n = params[1]
-    mu = params[0] * gamma_dot ** (n - 1.0)
+    mu = params[0] * power(gamma_dot, n - 1.0)
     if mu <= params[2] or mu >= params[3]:
         return 0.0
     return (n - 1.0) * mu / gamma_dot

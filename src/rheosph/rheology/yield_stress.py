@@ -23,7 +23,7 @@ from dataclasses import dataclass
 from numba import njit
 
 from rheosph._numba import DEVICE
-from rheosph.rheology.base import Rheology, param
+from rheosph.rheology.base import Rheology, param, power
 
 __all__ = [
     "Bingham",
@@ -149,7 +149,7 @@ def herschel_bulkley_mu(gamma_dot, params):
     """
     m = params[3]
     g = max(gamma_dot, params[4])
-    return params[1] * g ** (params[2] - 1.0) + params[0] * m * _papa_g(m * gamma_dot)
+    return params[1] * power(g, params[2] - 1.0) + params[0] * m * _papa_g(m * gamma_dot)
 
 
 @njit(**DEVICE)
@@ -175,7 +175,7 @@ def herschel_bulkley_dmu(gamma_dot, params):
     n = params[2]
     d = params[0] * m * m * _papa_dg(m * gamma_dot)
     if gamma_dot > params[4]:
-        d += params[1] * (n - 1.0) * gamma_dot ** (n - 2.0)
+        d += params[1] * (n - 1.0) * power(gamma_dot, n - 2.0)
     return d
 
 
