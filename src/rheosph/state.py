@@ -32,9 +32,10 @@ FLUID_FIELDS = (
     FieldSpec("mu", 1, "Pa s", "viscosity", "dynamic viscosity used in the last step"),
     FieldSpec("gamma_dot", 1, "1/s", "shear_rate", "shear rate sqrt(gamma:gamma) of the last step that "
               "computed it (every step, except a Newtonian explicit step nobody reads: Simulation.run)"),
-    FieldSpec("grad_v", 9, "1/s", None, "velocity gradient d v_c / d x_d (row c) of the last implicit viscous "
-              "solve's result, renormalised; the next step's (grad v)^T stress (no rows unless the "
-              "viscosity solver carries it: ImplicitViscosity.attach)"),
+    FieldSpec("grad_v", 9, "1/s", None, "velocity gradient d v_c / d x_d (row c), renormalised, of the velocity "
+              "the last implicit step started with (the last solve's result, at that step's positions), "
+              "which gave that step's mu and (grad v)^T stress (no rows unless the viscosity solver "
+              "carries it: ImplicitViscosity.attach)"),
     FieldSpec("a_visc", 3, "m/s^2", None, "viscous acceleration of the last implicit solve; the next solve's "
               "warm start (no rows unless the viscosity solver carries it)"),
 )

@@ -159,7 +159,9 @@ class Stepper:
         ``wall_pressure(out)``, ``attach(state)`` (its per-particle arrays follow a re-sort)
         and, when its ``divergence`` is set, ``solve_divergence(d, v, dt, rho0)``
     viscosity : viscosity solver with ``apply(d, v, rho, mu, gamma_dot, dt, shear_rate, grad_v, a_visc)``
-        and ``attach(state)``
+        and ``attach(state)``; optionally ``begin_step(d, v, rho, gamma_dot, grad_v, divergence)``
+        with ``gradient_at_start`` (the shear rate of the step's starting velocity, see
+        ``divergence_free``)
     settings : StepSettings
     confine : callable ``confine(x, v) -> int`` applied after the position update, or None
     """
@@ -229,10 +231,22 @@ class Stepper:
 
     def divergence_free(self, d, state, dt: float) -> int:
         """DFSPH's divergence solve (a rheosph addition, see ``rheosph.pressure.projection``):
-        the compressive divergence of v(t) removed; its iteration count (0 when off)."""
+        the compressive divergence of v(t) removed; its iteration count (0 when off). A
+        viscosity solve that takes its shear rate from v(t) (``begin_step``) gets it here,
+        from the divergence solve's first sweep over the same pairs and velocities."""
+        begin = getattr(self.viscosity, "begin_step", None)
+        if begin is not None and not self.viscosity.gradient_at_start:
+            begin = None
         if not self.pressure.divergence:
+            if begin is not None:
+                begin(d, state.v, state.rho, state.gamma_dot, state.grad_v)
             return 0
-        return self.pressure.solve_divergence(d, state.v, dt, self.rho0).iterations
+
+        def first(fluid_rows, wall_rows):
+            begin(d, state.v, state.rho, state.gamma_dot, state.grad_v, (fluid_rows, wall_rows))
+
+        return self.pressure.solve_divergence(d, state.v, dt, self.rho0,
+                                              first=first if begin is not None else None).iterations
 
     def project(self, d, state, dt: float):
         """Algorithm 1, v* -> v**, and the wall particles' pressure; its ProjectionResult.

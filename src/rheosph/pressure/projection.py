@@ -230,16 +230,20 @@ class PressureProjection:
         self.pi_wall[self._kept] = 0.0
         self.pi_wall[self._active] = pi[nf:]
 
-    def _iterate(self, d, v, rho, density, dt, rho0, pi, min_iterations, eta, known=False):
+    def _iterate(self, d, v, rho, density, dt, rho0, pi, min_iterations, eta, known=False, first=None):
         """Jacobi iterations to the average compression ``eta``; ``known``: self._drho already
-        holds D v (first evaluation skipped)."""
+        holds D v (first evaluation skipped); ``first``: the first evaluation of D v, called as
+        ``first(fluid_rows, wall_rows)`` instead of ``divergence_all``."""
         nf = d.n
         ntot = self._m
         drho, err, dpi, inv_diag = self._drho[:ntot], self._err[:ntot], self._dpi[:ntot], self._inv_diag[:ntot]
         args = (d.xb, *d.pressure_lists, d.m, d.psi_b, d.period)
         it = 0
         while True:
-            if not known:
+            if first is not None:
+                first(drho[:nf], drho[nf:])
+                first = None
+            elif not known:
                 divergence_all(d.x, v, *args, drho[:nf], drho[nf:])
             known = False
             avg = _stiffness_increment(rho, drho, inv_diag, dt, rho0, nf, density, err, dpi) / max(nf, 1)
@@ -251,14 +255,17 @@ class PressureProjection:
             it += 1
         return ProjectionResult(it, avg, float(err[:nf].max()) if nf else 0.0, converged)
 
-    def solve_divergence(self, d, v, dt, rho0) -> ProjectionResult:
+    def solve_divergence(self, d, v, dt, rho0, first=None) -> ProjectionResult:
         """Remove the compressive velocity divergence of ``v`` (N,3) [m/s] in place (DFSPH's
-        divergence-free solve: the same iteration without the static density error)."""
+        divergence-free solve: the same iteration without the static density error).
+        ``first(fluid_rows, wall_rows)``, when given, writes D v of ``v`` as it is on entry
+        into the two arrays [kg/(m^3 s)] in place of the solve's first evaluation (a caller
+        that sweeps the same pairs and velocities anyway: ``ImplicitViscosity.begin_step``)."""
         ntot = self._m
         pi = self._pi_div[:ntot]
         pi[:] = 0.0
         res = self._iterate(d, v, self._rho[:ntot], False, dt, rho0, pi, self.divergence_min_iterations,
-                            self.divergence_eta)
+                            self.divergence_eta, first=first)
         self._divergence_step = True  # self._drho holds D v of the final v
         return res
 

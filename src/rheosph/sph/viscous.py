@@ -12,6 +12,7 @@ from numba import njit, prange
 from .._numba import DEVICE, PARALLEL
 from .operators import (MORRIS_EPS, morris_pair_weight, morris_wall_weight, pair_offset, wall_beta, wall_frame,
                         wall_relative_velocity)
+from .wall_pressure import divergence_wall_pairs
 
 
 @njit(**DEVICE)
@@ -29,7 +30,6 @@ def _accumulate(acc, u0, u1, u2, f, dx, dy, dz):
             acc[12] - dy * gw1, acc[13] - dy * gw2, acc[14] - dz * gw2)
 
 
-@njit(**PARALLEL)
 def corrected_shear_rate(x, v, rho, xb, vb, wb, ff_start, ff_idx, ff_f, fb_start, fb_idx, fb_f, m, psi_b, vol_b, wall,
                          period, correct, out, grad, face):
     """Shear rate gamma_dot = sqrt(gamma : gamma), gamma = grad v + grad v^T [1/s], into ``out``
@@ -48,8 +48,26 @@ def corrected_shear_rate(x, v, rho, xb, vb, wb, ff_start, ff_idx, ff_f, fb_start
     ``grad`` (N, 9) receives grad v row by row (grad[i, 3 c + d] = d v_c / d x_d) unless it
     has no rows.
     """
-    tensor = grad.shape[0] > 0
+    divergence_and_shear_rate(x, v, rho, xb, vb, wb, ff_start, ff_idx, ff_f, fb_start, fb_idx, fb_f, m, psi_b, vol_b,
+                              wall, period, correct, out, grad, face, _NO_ROWS)
+
+
+#: the ``div`` of ``divergence_and_shear_rate`` when only the shear rate is wanted
+_NO_ROWS = np.zeros(0)
+
+
+@njit(**PARALLEL)
+def divergence_and_shear_rate(x, v, rho, xb, vb, wb, ff_start, ff_idx, ff_f, fb_start, fb_idx, fb_f, m, psi_b, vol_b,
+                              wall, period, correct, out, grad, face, div):
+    """``corrected_shear_rate`` (all arguments the same) and, in the same traversal of the
+    pairs, the fluid rows of the pressure solve's divergence D v [kg/(m^3 s)] into ``div``
+    (N,; no rows: not computed), as ``sph.wall_pressure.divergence_all`` gives them (its wall
+    rows: ``divergence_wall_rows``). Both read the pair's offset, factor and v_j, so the
+    step's first divergence evaluation and the velocity gradient of the same velocity cost
+    one sweep (on the paper's column 0.72-0.79 ms against 1.02-1.09 ms for the two kernels,
+    2 threads)."""
     per = (period[0], period[1], period[2])
+    rows = div.shape[0] > 0
     for i in prange(x.shape[0]):
         xi0 = x[i, 0]
         xi1 = x[i, 1]
@@ -58,62 +76,85 @@ def corrected_shear_rate(x, v, rho, xb, vb, wb, ff_start, ff_idx, ff_f, fb_start
         vi1 = v[i, 1]
         vi2 = v[i, 2]
         acc = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+        d = 0.0
         for s in range(np.uint64(ff_start[i]), np.uint64(ff_start[i + 1])):
             j = np.uint64(ff_idx[s])
             dx, dy, dz = pair_offset(xi0, xi1, xi2, x, j, per)
-            f = m / rho[j] * ff_f[s]
             u0 = v[j, 0] - vi0
             u1 = v[j, 1] - vi1
             u2 = v[j, 2] - vi2
-            acc = _accumulate(acc, u0, u1, u2, f, dx, dy, dz)
-        if wall != 0.0 and fb_start[i + 1] > fb_start[i]:
-            nx, ny, nz, d_i = wall_frame(xi0, xi1, xi2, xb, fb_start, fb_idx, fb_f, psi_b, i, per, face)
-            for s in range(np.uint64(fb_start[i]), np.uint64(fb_start[i + 1])):
-                b = np.uint64(fb_idx[s])
-                dx, dy, dz = pair_offset(xi0, xi1, xi2, xb, b, per)
-                f = wall * vol_b[b] * fb_f[s]
-                # v_b - v_i = -(beta (v_i - v_w)_t + (v_i - v_w)_n n)
-                u0, u1, u2 = wall_relative_velocity(vi0, vi1, vi2, vb, wb, b, dx, dy, dz, nx, ny, nz, d_i)
-                acc = _accumulate(acc, -u0, -u1, -u2, f, dx, dy, dz)
-        g00, g01, g02, g10, g11, g12, g20, g21, g22, m00, m01, m02, m11, m12, m22 = acc
-        if correct:
-            # symmetric M: its inverse by cofactors, and grad v = G M^-1
-            c00 = m11 * m22 - m12 * m12
-            c01 = m02 * m12 - m01 * m22
-            c02 = m01 * m12 - m02 * m11
-            det = m00 * c00 + m01 * c01 + m02 * c02
-            if det > 0.05:  # a full neighbourhood has det 1; a lone particle near 0
-                inv = 1.0 / det
-                i00 = c00 * inv
-                i01 = c01 * inv
-                i02 = c02 * inv
-                i11 = (m00 * m22 - m02 * m02) * inv
-                i12 = (m01 * m02 - m00 * m12) * inv
-                i22 = (m00 * m11 - m01 * m01) * inv
-                g00, g01, g02 = g00 * i00 + g01 * i01 + g02 * i02, g00 * i01 + g01 * i11 + g02 * i12, \
-                    g00 * i02 + g01 * i12 + g02 * i22
-                g10, g11, g12 = g10 * i00 + g11 * i01 + g12 * i02, g10 * i01 + g11 * i11 + g12 * i12, \
-                    g10 * i02 + g11 * i12 + g12 * i22
-                g20, g21, g22 = g20 * i00 + g21 * i01 + g22 * i02, g20 * i01 + g21 * i11 + g22 * i12, \
-                    g20 * i02 + g21 * i12 + g22 * i22
-        # g_cd ~ d v_c / d x_d
-        if tensor:
-            grad[i, 0] = g00
-            grad[i, 1] = g01
-            grad[i, 2] = g02
-            grad[i, 3] = g10
-            grad[i, 4] = g11
-            grad[i, 5] = g12
-            grad[i, 6] = g20
-            grad[i, 7] = g21
-            grad[i, 8] = g22
-        e00 = 2.0 * g00
-        e11 = 2.0 * g11
-        e22 = 2.0 * g22
-        e01 = g01 + g10
-        e02 = g02 + g20
-        e12 = g12 + g21
-        out[i] = math.sqrt(e00 * e00 + e11 * e11 + e22 * e22 + 2.0 * (e01 * e01 + e02 * e02 + e12 * e12))
+            f = ff_f[s]
+            if rows:
+                d -= f * (u0 * dx + u1 * dy + u2 * dz)
+            acc = _accumulate(acc, u0, u1, u2, m / rho[j] * f, dx, dy, dz)
+        if rows:
+            div[i] = divergence_wall_pairs(m * d, xi0, xi1, xi2, vi0, vi1, vi2, xb, fb_start, fb_idx, fb_f, psi_b, i,
+                                           per)
+        acc = _wall_gradient_sums(acc, i, xi0, xi1, xi2, vi0, vi1, vi2, xb, vb, wb, fb_start, fb_idx, fb_f, psi_b,
+                                  vol_b, wall, per, face)
+        out[i] = _gradient_finish(acc, i, correct, grad)
+
+
+@njit(**DEVICE)
+def _wall_gradient_sums(acc, i, xi0, xi1, xi2, vi0, vi1, vi2, xb, vb, wb, fb_start, fb_idx, fb_f, psi_b, vol_b, wall,
+                        per, face):
+    """``acc`` (the 15 sums of ``_accumulate``) with fluid particle i's wall pairs added, their
+    velocity extrapolated as ``corrected_shear_rate`` says (nothing when ``wall`` is 0)."""
+    if wall != 0.0 and fb_start[i + 1] > fb_start[i]:
+        nx, ny, nz, d_i = wall_frame(xi0, xi1, xi2, xb, fb_start, fb_idx, fb_f, psi_b, i, per, face)
+        for s in range(np.uint64(fb_start[i]), np.uint64(fb_start[i + 1])):
+            b = np.uint64(fb_idx[s])
+            dx, dy, dz = pair_offset(xi0, xi1, xi2, xb, b, per)
+            f = wall * vol_b[b] * fb_f[s]
+            # v_b - v_i = -(beta (v_i - v_w)_t + (v_i - v_w)_n n)
+            u0, u1, u2 = wall_relative_velocity(vi0, vi1, vi2, vb, wb, b, dx, dy, dz, nx, ny, nz, d_i)
+            acc = _accumulate(acc, -u0, -u1, -u2, f, dx, dy, dz)
+    return acc
+
+
+@njit(**DEVICE)
+def _gradient_finish(acc, i, correct, grad):
+    """gamma_dot_i [1/s] of ``corrected_shear_rate`` from the 15 sums ``acc`` (G M^-1 with
+    ``correct``), with grad v_i written into ``grad[i]`` when ``grad`` has rows."""
+    g00, g01, g02, g10, g11, g12, g20, g21, g22, m00, m01, m02, m11, m12, m22 = acc
+    if correct:
+        # symmetric M: its inverse by cofactors, and grad v = G M^-1
+        c00 = m11 * m22 - m12 * m12
+        c01 = m02 * m12 - m01 * m22
+        c02 = m01 * m12 - m02 * m11
+        det = m00 * c00 + m01 * c01 + m02 * c02
+        if det > 0.05:  # a full neighbourhood has det 1; a lone particle near 0
+            inv = 1.0 / det
+            i00 = c00 * inv
+            i01 = c01 * inv
+            i02 = c02 * inv
+            i11 = (m00 * m22 - m02 * m02) * inv
+            i12 = (m01 * m02 - m00 * m12) * inv
+            i22 = (m00 * m11 - m01 * m01) * inv
+            g00, g01, g02 = g00 * i00 + g01 * i01 + g02 * i02, g00 * i01 + g01 * i11 + g02 * i12, \
+                g00 * i02 + g01 * i12 + g02 * i22
+            g10, g11, g12 = g10 * i00 + g11 * i01 + g12 * i02, g10 * i01 + g11 * i11 + g12 * i12, \
+                g10 * i02 + g11 * i12 + g12 * i22
+            g20, g21, g22 = g20 * i00 + g21 * i01 + g22 * i02, g20 * i01 + g21 * i11 + g22 * i12, \
+                g20 * i02 + g21 * i12 + g22 * i22
+    # g_cd ~ d v_c / d x_d
+    if grad.shape[0] > 0:
+        grad[i, 0] = g00
+        grad[i, 1] = g01
+        grad[i, 2] = g02
+        grad[i, 3] = g10
+        grad[i, 4] = g11
+        grad[i, 5] = g12
+        grad[i, 6] = g20
+        grad[i, 7] = g21
+        grad[i, 8] = g22
+    e00 = 2.0 * g00
+    e11 = 2.0 * g11
+    e22 = 2.0 * g22
+    e01 = g01 + g10
+    e02 = g02 + g20
+    e12 = g12 + g21
+    return math.sqrt(e00 * e00 + e11 * e11 + e22 * e22 + 2.0 * (e01 * e01 + e02 * e02 + e12 * e12))
 
 
 #: a particle whose summation density is below this fraction of rho0 has an incomplete

@@ -25,7 +25,7 @@ lattice walls (psi_b = m) the wall term is the usual symmetric pair term.
 import numpy as np
 from numba import njit, prange
 
-from .._numba import PARALLEL
+from .._numba import DEVICE, PARALLEL
 from ..kernels import kernel_coefficients, kernel_pair
 from .operators import _grad_factor, pair_offset, pair_vector
 
@@ -51,22 +51,44 @@ def divergence_all(x, v, xb, ff_start, ff_idx, ff_f, fb_start, fb_idx, fb_f, bf_
             j = np.uint64(ff_idx[s])
             dx, dy, dz = pair_offset(xi0, xi1, xi2, x, j, per)
             acc += ff_f[s] * ((vi0 - v[j, 0]) * dx + (vi1 - v[j, 1]) * dy + (vi2 - v[j, 2]) * dz)
-        acc *= m
-        for s in range(np.uint64(fb_start[i]), np.uint64(fb_start[i + 1])):
-            b = np.uint64(fb_idx[s])
-            dx, dy, dz = pair_offset(xi0, xi1, xi2, xb, b, per)
-            acc += psi_b[b] * fb_f[s] * (vi0 * dx + vi1 * dy + vi2 * dz)
-        out_f[i] = acc
+        out_f[i] = divergence_wall_pairs(m * acc, xi0, xi1, xi2, vi0, vi1, vi2, xb, fb_start, fb_idx, fb_f, psi_b,
+                                         i, per)
     for b in prange(xb.shape[0]):
-        acc = 0.0
-        xb0 = xb[b, 0]
-        xb1 = xb[b, 1]
-        xb2 = xb[b, 2]
-        for s in range(np.uint64(bf_start[b]), np.uint64(bf_start[b + 1])):
-            j = np.uint64(bf_idx[s])
-            dx, dy, dz = pair_offset(xb0, xb1, xb2, x, j, per)
-            acc -= bf_f[s] * (v[j, 0] * dx + v[j, 1] * dy + v[j, 2] * dz)
-        out_b[b] = m * acc
+        out_b[b] = _wall_row(x, v, xb, bf_start, bf_idx, bf_f, m, b, per)
+
+
+@njit(**PARALLEL)
+def divergence_wall_rows(x, v, xb, bf_start, bf_idx, bf_f, m, period, out_b):
+    """The wall rows of ``divergence_all`` alone, into ``out_b`` (Nb,) [kg/(m^3 s)] (its fluid
+    rows come with the velocity gradient from ``sph.viscous.divergence_and_shear_rate``)."""
+    per = (period[0], period[1], period[2])
+    for b in prange(xb.shape[0]):
+        out_b[b] = _wall_row(x, v, xb, bf_start, bf_idx, bf_f, m, b, per)
+
+
+@njit(**DEVICE)
+def divergence_wall_pairs(acc, xi0, xi1, xi2, vi0, vi1, vi2, xb, fb_start, fb_idx, fb_f, psi_b, i, per):
+    """``acc`` (fluid row i of D v over its fluid pairs) plus its wall pairs, sum_b psi_b
+    (v_i . gradW_ib) (static walls), added one by one."""
+    for s in range(np.uint64(fb_start[i]), np.uint64(fb_start[i + 1])):
+        b = np.uint64(fb_idx[s])
+        dx, dy, dz = pair_offset(xi0, xi1, xi2, xb, b, per)
+        acc += psi_b[b] * fb_f[s] * (vi0 * dx + vi1 * dy + vi2 * dz)
+    return acc
+
+
+@njit(**DEVICE)
+def _wall_row(x, v, xb, bf_start, bf_idx, bf_f, m, b, per):
+    """Wall row b of D v: -m sum_j v_j . gradW_bj over its fluid neighbours."""
+    acc = 0.0
+    xb0 = xb[b, 0]
+    xb1 = xb[b, 1]
+    xb2 = xb[b, 2]
+    for s in range(np.uint64(bf_start[b]), np.uint64(bf_start[b + 1])):
+        j = np.uint64(bf_idx[s])
+        dx, dy, dz = pair_offset(xb0, xb1, xb2, x, j, per)
+        acc -= bf_f[s] * (v[j, 0] * dx + v[j, 1] * dy + v[j, 2] * dz)
+    return m * acc
 
 
 @njit(**PARALLEL)

@@ -3,7 +3,9 @@ sigma = mu(gamma_dot) (grad v + grad v^T).
 
 The viscosity of each particle comes from its shear rate through the rheology model
 (Eq. 3 for Carreau-Yasuda); by default the shear rate is that of the previous step's solved
-velocity with the renormalised gradient (``sph.viscous.corrected_shear_rate``). The viscous
+velocity with the renormalised gradient (``sph.viscous.corrected_shear_rate``), taken at the
+start of the step at its positions, in the divergence solve's first sweep
+(``begin_step``). The viscous
 acceleration is split as div(sigma) = div(mu grad v) + div(mu grad v^T):
 
 * div(mu grad v): the Morris et al. 1997 pair form
@@ -49,7 +51,9 @@ import numpy as np
 
 from ..linalg import combine, conjugate_gradient, dot, residual
 from ..sph import laplacian_viscous_accel, morris_lattice_scale, strain_rate
-from ..sph.viscous import corrected_shear_rate, laplacian_apply, laplacian_apply_two, laplacian_assemble
+from ..sph.viscous import (corrected_shear_rate, divergence_and_shear_rate, laplacian_apply, laplacian_apply_two,
+                           laplacian_assemble)
+from ..sph.wall_pressure import divergence_wall_rows
 from .explicit import normalise_and_transpose, wall_face
 
 #: CG also stops once |b - A u| <= ROUNDOFF_FLOOR |b|: a viscous correction that small is the
@@ -101,6 +105,7 @@ class ImplicitViscosity:
         self.wall = float(wall)
         self._n = -1
         self._weight = np.zeros(0, dtype=np.float32)  # the stored pair weights of A (``_assemble``)
+        self._begun = False  # ``begin_step`` wrote this step's shear rate (and gradient)
 
     #: the solve is implicit: no viscous limit on the step (``time_step_limit``)
     implicit = True
@@ -172,6 +177,34 @@ class ImplicitViscosity:
         laplacian_apply(u, d.ff_start, d.ff_idx, self._weight, self._wall_coef, dt, self._au)
         return self._au
 
+    @property
+    def gradient_at_start(self) -> bool:
+        """Whether the step's mu (and the deferred (grad v)^T stress) comes from the shear rate
+        of the velocity the step starts with (``begin_step``): with the corrected shear rate
+        or the stress operator; otherwise ``apply`` takes the shear rate of v** itself."""
+        return self.shear_rate == "corrected" or self.operator == "stress"
+
+    def begin_step(self, d, v, rho, gamma_dot, grad_v, divergence=None):
+        """Before the step changes ``v`` (N, 3) [m/s] (the last step's solved velocity, now at
+        the step's positions): its corrected shear rate into ``gamma_dot`` [1/s] and, for the
+        stress operator, its velocity gradient into ``grad_v`` (N, 9) [1/s], which this step's
+        ``apply`` then reads (and does not compute again at its end). ``divergence`` =
+        ``(fluid_rows, wall_rows)``: also D v of the pressure solve into them, in the same
+        sweep (``sph.viscous.divergence_and_shear_rate``; the divergence solve's
+        ``first``)."""
+        self._scratch(d.n)
+        grad = grad_v if self.operator == "stress" and grad_v is not None and grad_v.shape[0] == d.n \
+            else np.zeros((0, 9))
+        args = (d.x, v, rho, d.xb, d.vb, d.wb, *d.fluid_factor_lists, d.m, d.psi_b, d.vol_b, self.wall, d.period,
+                True, gamma_dot, grad, self.wall_face)
+        if divergence is None:
+            corrected_shear_rate(*args)
+        else:
+            fluid_rows, wall_rows = divergence
+            divergence_and_shear_rate(*args, fluid_rows)
+            divergence_wall_rows(d.x, v, d.xb, d.bf_start, d.bf_idx, d.bf_f, d.m, d.period, wall_rows)
+        self._begun = True
+
     def update_viscosity(self, d, u, rho, mu, gamma_dot):
         """mu = factor * model(gamma_dot(u)) [Pa s] and gamma_dot [1/s], in place."""
         self._scratch(d.n)
@@ -194,7 +227,9 @@ class ImplicitViscosity:
         step used) and ``gamma_dot`` [1/s] (of the solved velocity with the corrected shear
         rate, else of the last Picard update). ``grad_v`` (N, 9) [1/s]: in, the last step's
         corrected velocity gradient, which gives the deferred (grad v)^T stress of
-        ``operator = "stress"``; out, that of the solved velocity. ``a_visc`` (N, 3) [m/s^2]: in,
+        ``operator = "stress"``; out, that of the solved velocity. After ``begin_step`` (the
+        stepper's order) ``gamma_dot`` and ``grad_v`` are left as it wrote them: those of the
+        velocity the step started with, from which ``mu`` came. ``a_visc`` (N, 3) [m/s^2]: in,
         the last step's viscous acceleration (the warm start u0 = v** + dt a_visc); out, this
         step's. Returns (CG iterations summed over the Picard updates, final residual relative
         to the stopping scale: |b - A v**|, the size of the viscous correction, or
@@ -266,10 +301,12 @@ class ImplicitViscosity:
                                      self.tolerance, self.max_iterations, r, p, rr)
             it, rel = res.iterations, res.relative
             total += it
-        if self.shear_rate == "corrected" or stress:
-            # the shear rate (and gradient) of the solved velocity: the output's, and the next step's
+        if (self.shear_rate == "corrected" or stress) and not self._begun:
+            # the shear rate (and gradient) of the solved velocity: the output's, and the next
+            # step's (a stepper that calls ``begin_step`` has it computed there, one sweep less)
             self._strain(d, u, rho, grad_v if stress else None)
             gamma_dot[:] = self._gamma[:, 0]
+        self._begun = False
         if a_visc is not None and a_visc.shape[0] == n:
             # the implicit part of the step's viscous acceleration, (u - b) / dt: the next warm start
             combine(a_visc, u, -1.0, b, 1.0 / dt)
