@@ -213,7 +213,10 @@ def test_viscous_fluid_in_a_tank_stays_at_rest(fluid):
     solve at 1e-3): after the first 5 sqrt(H/g) max |v| stays below 1e-3 sqrt(gH) (measured
     about 1e-4) and the kinetic energy does not grow (mean over the last sqrt(H/g) against
     the first after 5 sqrt(H/g)); the Table 3 tank's interior pressure rises at rho0 g within
-    1 % (measured 1.0039)
+    2 %. That slope depends on the realization: starts perturbed by 1 nm gave means of
+    1.0074-1.0124 (the code before the shear rate moved to the step's start, three seeds; 1.0039
+    unperturbed) and 1.0085-1.0136 (after, three seeds; 1.0097 unperturbed), so a 1 % bound
+    was met or missed by the last bits of the start.
     At the defaults (eta = 1e-3, cold solve) the Table 3 tank keeps 1.6e-3 sqrt(gH): each
     step's solve rebuilds the pressure from zero and leaves a compression of order eta,
     which a change of dt turns into a velocity kick."""
@@ -237,7 +240,7 @@ def test_viscous_fluid_in_a_tank_stays_at_rest(fluid):
     if fluid == "table3":
         # the interior pressure rises at rho0 g: the multiplier alone (without the lattice's
         # gradient normalisation, sph.lattice_gradient_scale) rose at 0.984 rho0 g (measured)
-        assert abs(np.mean(slopes) - 1.0) < 0.01, np.mean(slopes)
+        assert abs(np.mean(slopes) - 1.0) < 0.02, np.mean(slopes)
 
 
 def test_a_run_ends_on_two_even_steps_rather_than_a_sliver():
