@@ -3,9 +3,9 @@
 from dataclasses import dataclass, field, fields
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
-from ._numba import SERIAL
+from ._numba import PARALLEL
 from .linalg import dot
 
 
@@ -46,16 +46,18 @@ def kinetic_energy(m: float, v: np.ndarray) -> float:
     return 0.5 * m * dot(v, v)
 
 
-@njit(**SERIAL)
+@njit(**PARALLEL)
 def _bad_counts(x, v, lo, hi, periodic):
     """(particles with a non-finite position or velocity, the first of them, particles outside
-    [lo, hi] on a non-periodic axis, the first of them; -1: none). One serial pass that counts,
-    with no per-particle flag arrays to allocate and sum."""
+    [lo, hi] on a non-periodic axis, the first of them; -1: none). One parallel pass of
+    integer sums and minima (the same on any thread count), with no per-particle flag arrays
+    to allocate and sum."""
+    n = x.shape[0]
     n_bad = 0
-    first_bad = -1
+    first_bad = n
     n_out = 0
-    first_out = -1
-    for i in range(x.shape[0]):
+    first_out = n
+    for i in prange(n):
         bad = False
         out = False
         for a in range(3):
@@ -65,13 +67,11 @@ def _bad_counts(x, v, lo, hi, periodic):
                 out = True
         if bad:
             n_bad += 1
-            if first_bad < 0:
-                first_bad = i
+            first_bad = min(first_bad, i)
         elif out:
             n_out += 1
-            if first_out < 0:
-                first_out = i
-    return n_bad, first_bad, n_out, first_out
+            first_out = min(first_out, i)
+    return n_bad, first_bad if n_bad else -1, n_out, first_out if n_out else -1
 
 
 def check_particles(x, v, lo, hi, periodic) -> str | None:
