@@ -28,8 +28,25 @@ def _run(code, env=None, timeout=300):
 def test_every_shipped_type_decodes_and_encodes_back():
     entries = [e for p in warmup.PROFILES for e in warmup.load_list(p)]
     assert len(entries) > 20
-    for module, qualname, args in entries:
+    for module, qualname, args, seconds in entries:
         assert [warmup.encode(warmup.decode(a)) for a in args] == args, (module, qualname)
+        assert seconds >= 0.0
+
+
+def test_the_compiling_processes_share_the_list_by_its_recorded_seconds():
+    """Each entry in exactly one share, in list order; the shipped lists split within the
+    longest kernel's seconds of even; entries without seconds count one each."""
+    for profile in warmup.PROFILES:
+        entries = warmup.load_list(profile)
+        for n in (1, 2, 3, 4):
+            shares = [warmup.share(entries, k, n) for k in range(n)]
+            assert sorted(json.dumps(e) for s in shares for e in s) == sorted(json.dumps(e) for e in entries)
+            for s in shares:
+                assert [entries.index(e) for e in s] == sorted(entries.index(e) for e in s)
+            loads = [sum(e[3] for e in s) for s in shares]
+            assert max(loads) - min(loads) <= max(e[3] for e in entries) + 1e-9, (profile, n, loads)
+    bare = [["m", f"k{i}", []] for i in range(5)]
+    assert [len(warmup.share(bare, k, 2)) for k in range(2)] == [3, 2]
 
 
 def test_unknown_argument_types_are_refused():
@@ -69,7 +86,7 @@ def test_the_shipped_list_is_what_the_scene_compiles(profile):
     """, env=dict(os.environ, RHEOSPH_COMPILE_WORKER="0"))
     used = json.loads(out)
     called = {json.dumps(u[:3]) for u in used}
-    listed = {json.dumps(e) for e in warmup.load_list(profile)}
+    listed = {json.dumps(e[:3]) for e in warmup.load_list(profile)}
     assert listed <= called, sorted(listed - called)
     parallel = {json.dumps(u[:3]) for u in used if u[3]}
     assert parallel <= listed, sorted(parallel - listed)
@@ -115,7 +132,7 @@ def test_rheosph_warmup_command(capsys):
     assert main(["warmup", "--processes", "0"]) == 2
     assert "--processes must be at least 1" in capsys.readouterr().err
     assert main(["warmup", "--processes", "1"]) == 0  # the suite's cache: loads, compiles what is missing
-    n = len({json.dumps(e) for p in warmup.PROFILES for e in warmup.load_list(p)})
+    n = len({json.dumps(e[:3]) for p in warmup.PROFILES for e in warmup.load_list(p)})
     assert f"{n} kernels compiled or found" in capsys.readouterr().out
 
 

@@ -11,7 +11,8 @@ core:
   run first calls them. ``python -m rheosph.warmup record`` writes it anew (each profile is
   recorded in a fresh process with an empty cache);
 * :func:`compile_elsewhere` (called by ``Simulation`` when the cache is cold) has one process
-  per core compile the profile's list, each every n-th entry, and waits for them; the run
+  per core compile the profile's list, each a share of about equal recorded compile time
+  (:func:`share`), and waits for them; the run
   then loads the kernels from the cache, as every later run does. A kernel compiled in the
   process that runs it gave other last bits than the same kernel loaded from the cache
   (docs/performance.md, "The cache after a change of the sources"): compiled in the run
@@ -34,6 +35,7 @@ import os
 import subprocess
 import sys
 from pathlib import Path
+import time
 
 from numba.core import types
 
@@ -92,7 +94,8 @@ def decode(obj):
 
 def _record_here(scene_name: str, steps: int) -> list:
     """The top-level compiles of a scene's set-up and first ``steps`` steps in this process,
-    in order: ``[module, qualname, [encoded argument types]]`` each."""
+    in order: ``[module, qualname, [encoded argument types], seconds]`` each (the compile's
+    wall time here, by which ``share`` balances the compiling processes)."""
     from numba.core import event
 
     order = []
@@ -102,11 +105,13 @@ def _record_here(scene_name: str, steps: int) -> list:
 
         def on_start(self, ev):
             if Listener.depth == 0:
-                order.append((ev.data["dispatcher"], tuple(ev.data["args"])))
+                order.append([ev.data["dispatcher"], tuple(ev.data["args"]), time.perf_counter()])
             Listener.depth += 1
 
         def on_end(self, ev):
             Listener.depth -= 1
+            if Listener.depth == 0:
+                order[-1][2] = time.perf_counter() - order[-1][2]
 
     event.register("numba:compile", Listener())
     from .scene import load_scene
@@ -116,9 +121,10 @@ def _record_here(scene_name: str, steps: int) -> list:
     for _ in range(steps):
         sim.step()
     out = []
-    for disp, args in order:
+    for disp, args, seconds in order:
         try:
-            out.append([disp.py_func.__module__, disp.py_func.__qualname__, [encode(a) for a in args]])
+            out.append([disp.py_func.__module__, disp.py_func.__qualname__, [encode(a) for a in args],
+                        round(seconds, 2)])
         except UnknownType:
             continue
     return out
@@ -162,7 +168,7 @@ def load_list(profile: str, path: Path = SIGNATURES) -> list:
 
 def _resolve(entry):
     """(dispatcher, argument types) of a list entry; None when it no longer resolves."""
-    module, qualname, args = entry
+    module, qualname, args = entry[:3]
     try:
         obj = importlib.import_module(module)
         for part in qualname.split("."):
@@ -171,6 +177,22 @@ def _resolve(entry):
     except (ImportError, AttributeError, UnknownType, KeyError, TypeError, ValueError):
         return None
     return (obj, sig) if hasattr(obj, "compile") and hasattr(obj, "py_func") else None
+
+
+def share(entries, k: int, n: int) -> list:
+    """The entries that compiling process k of n takes, in list order: the list split into n
+    parts of about equal compile time (each entry's recorded seconds, 1 where the list has
+    none; the longest first, each to the part with the least so far). Every process computes
+    the same split. Taking every n-th entry instead left one of two processes 26 s of the
+    default scene's 41 s (a kernel added near the top of the list shifted the rest)."""
+    loads = [0.0] * n
+    part = [0] * len(entries)
+    by_cost = sorted(range(len(entries)), key=lambda i: (-(entries[i][3] if len(entries[i]) > 3 else 1.0), i))
+    for i in by_cost:
+        j = min(range(n), key=lambda q: (loads[q], q))
+        part[i] = j
+        loads[j] += entries[i][3] if len(entries[i]) > 3 else 1.0
+    return [e for i, e in enumerate(entries) if part[i] == k]
 
 
 def compile_entries(entries, progress=None) -> int:
@@ -233,7 +255,7 @@ def is_cold(profile: str, path: Path = SIGNATURES) -> bool:
 def compile_elsewhere(profile: str, path: Path = SIGNATURES) -> int:
     """When Numba's cache lacks ``profile``'s kernels (``is_cold``, asked once per profile and
     process; ``path``: the list file), compile them in ``usable_cores()`` other processes, each
-    every n-th entry of the list, and wait for them: this process then loads them from the
+    its ``share`` of the list, and wait for them: this process then loads them from the
     cache. Nothing happens when the cache is warm, a second time for a profile, or with
     ``RHEOSPH_COMPILE_WORKER=0`` (the run then compiles what it calls). Returns the number of
     processes that ran."""
@@ -266,7 +288,7 @@ def _all_entries() -> list:
     entries, seen = [], set()
     for profile in PROFILES:
         for e in load_list(profile):
-            key = json.dumps(e)
+            key = json.dumps(e[:3])
             if key not in seen:
                 seen.add(key)
                 entries.append(e)
@@ -275,12 +297,12 @@ def _all_entries() -> list:
 
 def compile_everything(processes: int, progress=None) -> int:
     """``rheosph warmup``: every profile's kernels, split over ``processes`` processes (this
-    one and ``processes - 1`` others, each taking every ``processes``-th entry). Returns the
-    number of entries."""
+    one and ``processes - 1`` others, each taking its ``share``). Returns the number of
+    entries."""
     entries = _all_entries()
     others = [_spawn("_share", str(k), str(processes)) for k in range(1, processes)]
     try:
-        compile_entries(entries[0::processes], progress)
+        compile_entries(share(entries, 0, processes), progress)
     finally:
         for p in others:
             p.wait()
@@ -294,13 +316,13 @@ def _main(argv) -> int:
         print(", ".join(f"{k}: {len(v)} kernels" for k, v in lists.items()), f"-> {SIGNATURES}")
     elif cmd == "_record":
         print(json.dumps(_record_here(argv[1], RECORD_STEPS)))
-    elif cmd == "_share":  # K N [PROFILE [SIGNATURES FILE]]: every N-th entry from the K-th
+    elif cmd == "_share":  # K N [PROFILE [SIGNATURES FILE]]: share K of N
         k, n = int(argv[1]), int(argv[2])
         if len(argv) > 3:
             entries = load_list(argv[3], Path(argv[4]) if len(argv) > 4 else SIGNATURES)
         else:
             entries = _all_entries()
-        compile_entries(entries[k::n])
+        compile_entries(share(entries, k, n))
     else:
         print(f"unknown command {cmd!r}: record", file=sys.stderr)
         return 2

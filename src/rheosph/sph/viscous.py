@@ -12,7 +12,7 @@ from numba import njit, prange
 from .._numba import DEVICE, PARALLEL
 from .operators import (MORRIS_EPS, morris_pair_weight, morris_wall_weight, pair_offset, wall_beta, wall_frame,
                         wall_relative_velocity)
-from .wall_pressure import divergence_wall_pairs
+from .wall_pressure import divergence_wall_pairs, divergence_wall_row
 
 
 @njit(**DEVICE)
@@ -49,23 +49,27 @@ def corrected_shear_rate(x, v, rho, xb, vb, wb, ff_start, ff_idx, ff_f, fb_start
     has no rows.
     """
     divergence_and_shear_rate(x, v, rho, xb, vb, wb, ff_start, ff_idx, ff_f, fb_start, fb_idx, fb_f, m, psi_b, vol_b,
-                              wall, period, correct, out, grad, face, _NO_ROWS)
+                              wall, period, correct, out, grad, face, _NO_ROWS, _NO_LIST, _NO_PAIRS, _NO_FACTORS,
+                              _NO_ROWS)
 
 
-#: the ``div`` of ``divergence_and_shear_rate`` when only the shear rate is wanted
+#: the divergence arguments of ``divergence_and_shear_rate`` when only the shear rate is wanted
 _NO_ROWS = np.zeros(0)
+_NO_LIST = np.zeros(1, dtype=np.int64)
+_NO_PAIRS = np.zeros(0, dtype=np.int32)
+_NO_FACTORS = np.zeros(0, dtype=np.float32)
 
 
 @njit(**PARALLEL)
 def divergence_and_shear_rate(x, v, rho, xb, vb, wb, ff_start, ff_idx, ff_f, fb_start, fb_idx, fb_f, m, psi_b, vol_b,
-                              wall, period, correct, out, grad, face, div):
+                              wall, period, correct, out, grad, face, div, bf_start, bf_idx, bf_f, div_b):
     """``corrected_shear_rate`` (all arguments the same) and, in the same traversal of the
-    pairs, the fluid rows of the pressure solve's divergence D v [kg/(m^3 s)] into ``div``
-    (N,; no rows: not computed), as ``sph.wall_pressure.divergence_all`` gives them (its wall
-    rows: ``divergence_wall_rows``). Both read the pair's offset, factor and v_j, so the
-    step's first divergence evaluation and the velocity gradient of the same velocity cost
-    one sweep (on the paper's column 0.72-0.79 ms against 1.02-1.09 ms for the two kernels,
-    2 threads)."""
+    pairs, the pressure solve's divergence D v [kg/(m^3 s)] as
+    ``sph.wall_pressure.divergence_all`` gives it: the fluid rows into ``div`` (N,; no rows:
+    no divergence) and, from the wall-fluid lists ``bf_*``, the wall rows into ``div_b``
+    (Nb,). Both read the pair's offset, factor and v_j, so the step's first divergence
+    evaluation and the velocity gradient of the same velocity cost one sweep (on the paper's
+    column 0.71-0.73 ms against 1.01-1.09 ms for the two kernels, 2 threads)."""
     per = (period[0], period[1], period[2])
     rows = div.shape[0] > 0
     for i in prange(x.shape[0]):
@@ -93,6 +97,8 @@ def divergence_and_shear_rate(x, v, rho, xb, vb, wb, ff_start, ff_idx, ff_f, fb_
         acc = _wall_gradient_sums(acc, i, xi0, xi1, xi2, vi0, vi1, vi2, xb, vb, wb, fb_start, fb_idx, fb_f, psi_b,
                                   vol_b, wall, per, face)
         out[i] = _gradient_finish(acc, i, correct, grad)
+    for b in prange(div_b.shape[0]):
+        div_b[b] = divergence_wall_row(x, v, xb, bf_start, bf_idx, bf_f, m, b, per)
 
 
 @njit(**DEVICE)

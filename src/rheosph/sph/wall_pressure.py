@@ -54,16 +54,7 @@ def divergence_all(x, v, xb, ff_start, ff_idx, ff_f, fb_start, fb_idx, fb_f, bf_
         out_f[i] = divergence_wall_pairs(m * acc, xi0, xi1, xi2, vi0, vi1, vi2, xb, fb_start, fb_idx, fb_f, psi_b,
                                          i, per)
     for b in prange(xb.shape[0]):
-        out_b[b] = _wall_row(x, v, xb, bf_start, bf_idx, bf_f, m, b, per)
-
-
-@njit(**PARALLEL)
-def divergence_wall_rows(x, v, xb, bf_start, bf_idx, bf_f, m, period, out_b):
-    """The wall rows of ``divergence_all`` alone, into ``out_b`` (Nb,) [kg/(m^3 s)] (its fluid
-    rows come with the velocity gradient from ``sph.viscous.divergence_and_shear_rate``)."""
-    per = (period[0], period[1], period[2])
-    for b in prange(xb.shape[0]):
-        out_b[b] = _wall_row(x, v, xb, bf_start, bf_idx, bf_f, m, b, per)
+        out_b[b] = divergence_wall_row(x, v, xb, bf_start, bf_idx, bf_f, m, b, per)
 
 
 @njit(**DEVICE)
@@ -78,8 +69,8 @@ def divergence_wall_pairs(acc, xi0, xi1, xi2, vi0, vi1, vi2, xb, fb_start, fb_id
 
 
 @njit(**DEVICE)
-def _wall_row(x, v, xb, bf_start, bf_idx, bf_f, m, b, per):
-    """Wall row b of D v: -m sum_j v_j . gradW_bj over its fluid neighbours."""
+def divergence_wall_row(x, v, xb, bf_start, bf_idx, bf_f, m, b, per):
+    """Wall row b of D v: -m sum_j v_j . gradW_bj over its fluid neighbours (static walls)."""
     acc = 0.0
     xb0 = xb[b, 0]
     xb1 = xb[b, 1]

@@ -53,7 +53,6 @@ from ..linalg import combine, conjugate_gradient, dot, residual
 from ..sph import laplacian_viscous_accel, morris_lattice_scale, strain_rate
 from ..sph.viscous import (corrected_shear_rate, divergence_and_shear_rate, laplacian_apply, laplacian_apply_two,
                            laplacian_assemble)
-from ..sph.wall_pressure import divergence_wall_rows
 from .explicit import normalise_and_transpose, wall_face
 
 #: CG also stops once |b - A u| <= ROUNDOFF_FLOOR |b|: a viscous correction that small is the
@@ -201,8 +200,7 @@ class ImplicitViscosity:
             corrected_shear_rate(*args)
         else:
             fluid_rows, wall_rows = divergence
-            divergence_and_shear_rate(*args, fluid_rows)
-            divergence_wall_rows(d.x, v, d.xb, d.bf_start, d.bf_idx, d.bf_f, d.m, d.period, wall_rows)
+            divergence_and_shear_rate(*args, fluid_rows, d.bf_start, d.bf_idx, d.bf_f, wall_rows)
         self._begun = True
 
     def update_viscosity(self, d, u, rho, mu, gamma_dot):
