@@ -157,7 +157,7 @@ class Stepper:
     boundary : rheosph.state.BoundaryState
     pressure : pressure solver with ``prepare(d, rho, rho0)``, ``solve(d, rho, v, p, dt, rho0, shift)``,
         ``wall_pressure(out)``, ``attach(state)`` (its per-particle arrays follow a re-sort)
-        and, when its ``divergence`` is set, ``solve_divergence(d, v, dt, rho0)``
+        and, when its ``divergence`` is set, ``solve_divergence(d, v, dt, rho0, first)``
     viscosity : viscosity solver with ``apply(d, v, rho, mu, gamma_dot, dt, shear_rate, grad_v, a_visc)``
         and ``attach(state)``; optionally ``begin_step(d, v, rho, gamma_dot, grad_v, divergence)``
         with ``gradient_at_start`` (the shear rate of the step's starting velocity, see
