@@ -143,13 +143,20 @@ class ImplicitViscosity:
             self._wall_coef = np.zeros((n, 5))
             self._n = n
 
-    def _strain(self, d, u, rho, grad=None):
-        """The shear rate of ``u`` into ``self._gamma``; with ``grad`` (N, 9) also the corrected
-        velocity gradient (the corrected shear rate is then used whatever ``shear_rate`` says)."""
+    def _strain(self, d, u, rho, grad=None, out=None, divergence=None):
+        """The shear rate of ``u`` into ``out`` (default ``self._gamma``); with ``grad`` (N, 9,
+        or no rows) also the corrected velocity gradient (the corrected shear rate is then used
+        whatever ``shear_rate`` says); with ``divergence`` = ``(fluid_rows, wall_rows)`` also D v
+        of the pressure solve, in the same sweep (``sph.viscous.divergence_and_shear_rate``)."""
         if self.shear_rate == "corrected" or grad is not None:
-            corrected_shear_rate(d.x, u, rho, d.xb, d.vb, d.wb, *d.fluid_factor_lists, d.m, d.psi_b, d.vol_b, self.wall,
-                                 d.period, True, self._gamma[:, 0], np.zeros((0, 9)) if grad is None else grad,
-                                 self.wall_face)
+            args = (d.x, u, rho, d.xb, d.vb, d.wb, *d.fluid_factor_lists, d.m, d.psi_b, d.vol_b, self.wall, d.period,
+                    True, self._gamma[:, 0] if out is None else out, np.zeros((0, 9)) if grad is None else grad,
+                    self.wall_face)
+            if divergence is None:
+                corrected_shear_rate(*args)
+            else:
+                fluid_rows, wall_rows = divergence
+                divergence_and_shear_rate(*args, fluid_rows, d.bf_start, d.bf_idx, d.bf_f, wall_rows)
             return
         strain_rate(d.x, u, rho, d.xb, *d.fluid_factor_lists, d.m, d.vol_b, self.wall, d.period, self._gamma)
 
@@ -191,16 +198,9 @@ class ImplicitViscosity:
         ``(fluid_rows, wall_rows)``: also D v of the pressure solve into them, in the same
         sweep (``sph.viscous.divergence_and_shear_rate``; the divergence solve's
         ``first``)."""
-        self._scratch(d.n)
         grad = grad_v if self.operator == "stress" and grad_v is not None and grad_v.shape[0] == d.n \
-            else np.zeros((0, 9))
-        args = (d.x, v, rho, d.xb, d.vb, d.wb, *d.fluid_factor_lists, d.m, d.psi_b, d.vol_b, self.wall, d.period,
-                True, gamma_dot, grad, self.wall_face)
-        if divergence is None:
-            corrected_shear_rate(*args)
-        else:
-            fluid_rows, wall_rows = divergence
-            divergence_and_shear_rate(*args, fluid_rows, d.bf_start, d.bf_idx, d.bf_f, wall_rows)
+            else np.zeros((0, 9))  # no rows: the corrected shear rate alone
+        self._strain(d, v, rho, grad, gamma_dot, divergence)
         self._begun = True
 
     def update_viscosity(self, d, u, rho, mu, gamma_dot):
