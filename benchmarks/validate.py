@@ -24,15 +24,15 @@ from rheosph import Simulation  # noqa: E402
 from test_viscosity import CASES, channel, layer_profile, steady_reference  # noqa: E402
 
 
-def _l2(sim, rheology, g, refs) -> float:
-    """L2 error of the layer-averaged velocity over the reference's peak, now (``refs``: the
-    reference profiles already computed, by layer centres)."""
+def _errors(sim, rheology, g, refs) -> tuple:
+    """(L2, largest) error of the layer-averaged velocity over the reference's peak, now
+    (``refs``: the reference profiles already computed, by layer centres)."""
     z, u = layer_profile(sim)
     key = tuple(z)
     if key not in refs:
         refs[key] = steady_reference(rheology, g, z)
     ref = refs[key]
-    return float(np.sqrt(np.mean((u - ref) ** 2)) / ref.max())
+    return float(np.sqrt(np.mean((u - ref) ** 2)) / ref.max()), float(np.abs(u - ref).max() / ref.max())
 
 
 def main(argv=None) -> int:
@@ -51,13 +51,10 @@ def main(argv=None) -> int:
 
             def sample(sim, st, late=late, rheology=rheology, g=g, end=end, refs=refs):
                 if sim.time >= 0.6 * end and sim.step_count % 5 == 0:
-                    late.append(_l2(sim, rheology, g, refs))
+                    late.append(_errors(sim, rheology, g, refs)[0])
 
             sim.run(callbacks=[sample])
-            z, u = layer_profile(sim)
-            ref = steady_reference(rheology, g, z)
-            err = _l2(sim, rheology, g, refs)
-            worst = float(np.abs(u - ref).max() / ref.max())
+            err, worst = _errors(sim, rheology, g, refs)
             order = "" if prev is None else f"{math.log(prev[1] / err) / math.log(n / prev[0]):6.2f}"
             its = np.mean([st.viscosity_iterations for st in sim.stats])
             print(f"{name:<16} {n:>6} {sim.particles.n:>9} {err:>9.4f} {worst:>9.4f} {order:>6} {its:>11.1f} "

@@ -34,8 +34,8 @@ import json
 import os
 import subprocess
 import sys
-from pathlib import Path
 import time
+from pathlib import Path
 
 from numba.core import types
 
@@ -185,13 +185,13 @@ def share(entries, k: int, n: int) -> list:
     none; the longest first, each to the part with the least so far). Every process computes
     the same split. Taking every n-th entry instead left one of two processes 26 s of the
     default scene's 41 s (a kernel added near the top of the list shifted the rest)."""
+    seconds = [e[3] if len(e) > 3 else 1.0 for e in entries]
     loads = [0.0] * n
     part = [0] * len(entries)
-    by_cost = sorted(range(len(entries)), key=lambda i: (-(entries[i][3] if len(entries[i]) > 3 else 1.0), i))
-    for i in by_cost:
+    for i in sorted(range(len(entries)), key=lambda i: (-seconds[i], i)):
         j = min(range(n), key=lambda q: (loads[q], q))
         part[i] = j
-        loads[j] += entries[i][3] if len(entries[i]) > 3 else 1.0
+        loads[j] += seconds[i]
     return [e for i, e in enumerate(entries) if part[i] == k]
 
 
