@@ -192,6 +192,12 @@ def test_max_relative_displacement_ignores_common_motion():
     x = x0 + d + [0.3, -2.0, 5.0]  # plus a common shift
     expected = np.sqrt(((d - d.mean(0)) ** 2).sum(1)).max()
     assert max_relative_displacement(x, x0) == pytest.approx(expected, rel=1e-9)
+    # two references in one pass (the step's Verlet test and lifetime estimate), as float32
+    from rheosph.neighbors.grid import max_relative_displacements
+    x1 = (x0 + 0.5 * d).astype(np.float32)
+    both = max_relative_displacements(x, x0.astype(np.float32), x1)
+    assert both == (max_relative_displacement(x, x0.astype(np.float32)), max_relative_displacement(x, x1))
+    assert both[1] == pytest.approx(np.sqrt(((0.5 * d - (0.5 * d).mean(0)) ** 2).sum(1)).max(), rel=1e-4)
 
 
 @pytest.mark.parametrize("skin", [0.0, 0.1])

@@ -615,27 +615,37 @@ def active_transpose(lists: NeighborList, n_sources: int, work: np.ndarray = Non
 
 
 @njit(**SERIAL)
-def _max_relative_displacement(x, x_ref):
-    """Largest |(x_i - x_ref,i) - mean displacement| [m]. Serial, so that the mean (and with it
-    the decision to rebuild the lists) does not depend on the thread count (``rheosph.threads``)."""
+def _max_relative_displacements(x, a, b):
+    """Largest |(x_i - ref_i) - mean displacement| [m] against the references ``a`` and ``b``,
+    in one pass over ``x``. Serial, so that the means (and with them the decision to rebuild
+    the lists) do not depend on the thread count (``rheosph.threads``)."""
     n = x.shape[0]
-    sx = 0.0
-    sy = 0.0
-    sz = 0.0
+    s = np.zeros(6)
     for i in range(n):
-        sx += x[i, 0] - x_ref[i, 0]
-        sy += x[i, 1] - x_ref[i, 1]
-        sz += x[i, 2] - x_ref[i, 2]
-    cx = sx / max(n, 1)
-    cy = sy / max(n, 1)
-    cz = sz / max(n, 1)
-    worst = 0.0
+        for c in range(3):
+            s[c] += x[i, c] - a[i, c]
+            s[3 + c] += x[i, c] - b[i, c]
+    s /= max(n, 1)
+    wa = 0.0
+    wb = 0.0
     for i in range(n):
-        dx = x[i, 0] - x_ref[i, 0] - cx
-        dy = x[i, 1] - x_ref[i, 1] - cy
-        dz = x[i, 2] - x_ref[i, 2] - cz
-        worst = max(worst, dx * dx + dy * dy + dz * dz)
-    return math.sqrt(worst)
+        da = 0.0
+        db = 0.0
+        for c in range(3):
+            e = x[i, c] - a[i, c] - s[c]
+            da += e * e
+            e = x[i, c] - b[i, c] - s[3 + c]
+            db += e * e
+        wa = max(wa, da)
+        wb = max(wb, db)
+    return math.sqrt(wa), math.sqrt(wb)
+
+
+def max_relative_displacements(x: np.ndarray, a: np.ndarray, b: np.ndarray) -> tuple:
+    """``(max_relative_displacement(x, a), max_relative_displacement(x, b))`` [m] in one pass
+    over ``x`` (the Verlet test and the lists' expected lifetime of each step)."""
+    da, db = _max_relative_displacements(x, a, b)
+    return float(da), float(db)
 
 
 def max_relative_displacement(x: np.ndarray, x_ref: np.ndarray) -> float:
@@ -645,4 +655,4 @@ def max_relative_displacement(x: np.ndarray, x_ref: np.ndarray) -> float:
     (|d_i - d_j| <= |d_i - c| + |d_j - c|), whatever their common motion: the test for
     keeping Verlet lists of a fluid in free fall, which moves a lot but not apart.
     """
-    return float(_max_relative_displacement(x, x_ref))
+    return max_relative_displacements(x, x_ref, x_ref)[0]

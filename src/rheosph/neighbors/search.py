@@ -3,7 +3,7 @@ searches on a fixed grid, Verlet lists when they pay, and the active wall partic
 
 import numpy as np
 
-from .grid import Grid, NeighborList, active_transpose, any_point_near, bin_points, max_relative_displacement, query
+from .grid import Grid, NeighborList, active_transpose, any_point_near, bin_points, max_relative_displacements, query
 from .zsort import morton_order
 
 __all__ = ["NeighborSearch"]
@@ -86,13 +86,18 @@ class NeighborSearch:
     def _decide(self, x):
         """(search?, skin to search with) for positions ``x``."""
         use_skin = self.skin
-        if self.skin > 0.0 and self._x_prev is not None and self._x_prev.shape == x.shape:
-            step = max_relative_displacement(x, self._x_prev)
-            if step > 0.0 and self.skin / (2.0 * step) < self.min_lifetime:
-                use_skin = 0.0
-        if self._verlet is None or self._verlet[1] <= 0.0 or self._x_ref.shape != x.shape:
+        last = self.skin > 0.0 and self._x_prev is not None and self._x_prev.shape == x.shape
+        kept = not (self._verlet is None or self._verlet[1] <= 0.0 or self._x_ref.shape != x.shape)
+        step = moved = 0.0
+        if last or kept:  # the displacements since the last step and since the lists were made: one pass
+            a = self._x_prev if last else self._x_ref
+            da, db = max_relative_displacements(x, a, self._x_ref if kept else a)
+            step, moved = (da if last else 0.0), (db if kept else 0.0)
+        if last and step > 0.0 and self.skin / (2.0 * step) < self.min_lifetime:
+            use_skin = 0.0
+        if not kept:
             return True, use_skin
-        return 2.0 * max_relative_displacement(x, self._x_ref) >= self._verlet[1], use_skin
+        return 2.0 * moved >= self._verlet[1], use_skin
 
     def update(self, x: np.ndarray):
         """Neighbour lists for fluid positions ``x`` [m].
