@@ -5,6 +5,9 @@
   operator (the Morris pair Laplacian plus the (grad v)^T part) converges to
   (1/rho) div(mu (grad v + grad v^T)) as the spacing halves at fixed h / spacing; the
   Morris form alone misses the (grad v)^T term and does not converge.
+* The implicit solve's first sweep of a step (``divergence_and_shear_rate``) gives the same
+  shear rate, gradient and D v (fluid and wall rows) as the kernels that compute each alone,
+  on a dam break with walls and a free surface.
 * On a small block with walls, the implicit matrix A = I - dt L_mu is symmetric to round-off
   and positive definite, and one implicit step damps a velocity that alternates between
   particle layers.
@@ -16,8 +19,9 @@ import numpy as np
 
 from rheosph import Simulation, load_scene
 from rheosph.sph import laplacian_viscous_accel
-from rheosph.sph.viscous import (corrected_shear_rate, laplacian_apply, laplacian_assemble, laplacian_local_scale,
-                                 laplacian_local_scale_transpose, transpose_stress_accel)
+from rheosph.sph import divergence_all
+from rheosph.sph.viscous import (corrected_shear_rate, divergence_and_shear_rate, laplacian_apply, laplacian_assemble,
+                                 laplacian_local_scale, laplacian_local_scale_transpose, transpose_stress_accel)
 
 MU0 = 1000.0  # [Pa s]
 
@@ -108,6 +112,29 @@ def _matrix(sim, d, mu, dt):
                                 d.period, acc, scale, sim._stepper.viscosity.wall_face)
         A[:, c] = (e - dt * acc).ravel()
     return A
+
+
+def test_first_sweep_of_a_step_matches_the_kernels_it_replaces():
+    sim = Simulation(load_scene("default", overrides=["particles.spacing=0.04", "material.viscosity=1.0",
+                                                      "viscosity.method=implicit"]))
+    for _ in range(40):  # the column slumps: walls, a free surface, a sheared flow
+        sim.step()
+    d = sim._stepper.discretise(sim.particles)
+    x, v, rho = d.x, sim.particles.v, sim.particles.rho
+    n, nb = d.n, d.xb.shape[0]
+    assert nb > 0 and np.abs(v).max() > 0.1
+    face = sim._stepper.viscosity.wall_face
+    gam, grad = np.zeros(n), np.zeros((n, 9))
+    corrected_shear_rate(x, v, rho, d.xb, d.vb, d.wb, *d.fluid_factor_lists, d.m, d.psi_b, d.vol_b, 1.0, d.period, True,
+                         gam, grad, face)
+    div, div_b = np.zeros(n), np.zeros(nb)
+    divergence_all(x, v, d.xb, *d.pressure_lists, d.m, d.psi_b, d.period, div, div_b)
+    assert np.abs(div_b).max() > 0.0  # walls take part
+    out = [np.zeros(n), np.zeros((n, 9)), np.zeros(n), np.zeros(nb)]
+    divergence_and_shear_rate(x, v, rho, d.xb, d.vb, d.wb, *d.fluid_factor_lists, d.m, d.psi_b, d.vol_b, 1.0, d.period,
+                              True, out[0], out[1], face, out[2], d.bf_start, d.bf_idx, d.bf_f, out[3])
+    for got, ref in zip(out, (gam, grad, div, div_b)):
+        np.testing.assert_allclose(got, ref, rtol=0.0, atol=1e-13 * np.abs(ref).max())
 
 
 def test_implicit_matrix_is_symmetric_positive_definite_and_its_diagonal_exact():
