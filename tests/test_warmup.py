@@ -175,3 +175,22 @@ def test_the_first_run_on_a_cold_cache_computes_with_the_cached_code(tmp_path):
     assert first["processes"] >= 1 and second["processes"] == 0
     assert first["hits"] == 1 == second["hits"]  # both loaded the kernel from the cache
     assert first["out"] == second["out"]
+
+
+def test_choosing_the_profile_compiles_nothing(tmp_path):
+    """On a fresh install the run asks which kernels to compile (``profile_for``) before the
+    compiling processes start: the import and that question must compile no kernel, or it
+    is compiled serially ahead of them (``_evaluate`` once was, at import: 0.4 s)."""
+    out = _run("""
+        from numba.core import event
+        names = []
+        class Seen(event.Listener):
+            def on_start(self, ev): pass
+            def on_end(self, ev): names.append(ev.data["dispatcher"].py_func.__qualname__)
+        event.register("numba:compile", Seen())
+        from rheosph import load_scene, warmup
+        for scene in ("default", "paper/water-column-implicit", "paper/water-column-newtonian"):
+            warmup.profile_for(load_scene(scene))
+        print(repr(names))
+    """, env=dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path), RHEOSPH_COMPILE_WORKER="0"))
+    assert out == "[]"

@@ -20,7 +20,12 @@ one viscous loop serves every model. Two ways to type ``mu_fn`` in a kernel:
 * declare ``mu_fn`` as :data:`MU_FUNCTION_TYPE` in an explicit signature: one compiled
   kernel serves every model through an indirect call, and it is cached. The call is not
   inlined (about 30 % slower in a loop that does nothing but evaluate ``mu``; negligible
-  when ``mu`` is evaluated once per particle). The numpy front-end here uses this form.
+  when ``mu`` is evaluated once per particle). A lazy kernel that receives the twin as a
+  compile result behind Numba's wrapper-address protocol (``_compiled``) gets the same
+  type, the same single cached kernel, and compiles at its first call instead of at
+  import. The numpy front-end here uses that form: ``import rheosph`` then compiles
+  nothing, and on a fresh install the kernel is compiled with the others by the processes
+  of ``rheosph.warmup``.
 """
 
 from __future__ import annotations
@@ -50,8 +55,6 @@ __all__ = [
 MU_SIGNATURE = types.float64(types.float64, types.Array(types.float64, 1, "C"))
 #: first-class function type of a twin, for explicit kernel signatures (cached, one compile)
 MU_FUNCTION_TYPE = types.FunctionType(MU_SIGNATURE)
-
-_F64_1D = types.Array(types.float64, 1, "C")
 
 #: exponents up to this size that are whole or half numbers are evaluated without ``pow``
 POWER_EXACT_MAX = 4.0
@@ -84,14 +87,15 @@ def power(x, e):
     return y
 
 
-@njit(types.void(MU_FUNCTION_TYPE, _F64_1D, _F64_1D, _F64_1D), **PARALLEL)
+@njit(**PARALLEL)
 def _evaluate(fn, gamma_dot, params, out):
     """Apply a device twin element-wise: ``out[i] = fn(gamma_dot[i], params)``.
 
     Parameters
     ----------
     fn : MU_FUNCTION_TYPE
-        A model's ``mu`` or ``dmu`` device function.
+        A model's ``mu`` or ``dmu`` device function as ``_compiled`` gives it (the dispatcher
+        itself would be typed as that dispatcher: a kernel per model, not cached).
     gamma_dot : float64[::1]
         Shear rates [1/s], >= 0.
     params : float64[::1]

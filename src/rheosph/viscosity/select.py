@@ -32,6 +32,11 @@ def from_config(cfg, material, spacing, h, kernel, dt, implicit=True):
 
 def solves_implicitly(cfg, material, h, dt, implicit=True) -> bool:
     """Whether ``from_config`` gives the implicit solve (the same arguments)."""
-    cuts_step = viscous_dt_limit(h, float(material.density), zero_shear_viscosity(material)) < dt
-    return implicit and (cfg.method == "implicit" or (
-        cfg.method == "auto" and (material.rheology is not None or cuts_step)))
+    if not implicit or cfg.method != "auto":
+        return implicit and cfg.method == "implicit"
+    if material.rheology is not None:
+        return True
+    # a Newtonian fluid: mu(0) is its viscosity, taken as it is and not from the model's
+    # kernel (on a fresh install this runs before ``rheosph.warmup``'s processes compile
+    # the kernels, so a kernel called here would compile serially ahead of them)
+    return viscous_dt_limit(h, float(material.density), material.dynamic_factor() * float(material.viscosity)) < dt
