@@ -10,7 +10,12 @@ from .implicit import ImplicitViscosity
 def zero_shear_viscosity(material) -> float:
     """Dynamic viscosity [Pa s] of the ``[material]`` table ``material`` at rest (shear rate 0):
     its model's mu(0) times the unit factor (rho0 for a kinematic model). The particles
-    start with it, and the "auto" rule and the explicit step limit are taken at it."""
+    start with it, and the "auto" rule and the explicit step limit are taken at it. A
+    Newtonian fluid (no rheology model) takes its viscosity as it is, not from the model's
+    kernel: the "auto" rule runs before ``rheosph.warmup``'s processes compile the kernels
+    on a fresh install, so a kernel called here would compile serially ahead of them."""
+    if material.rheology is None:
+        return material.dynamic_factor() * float(material.viscosity)
     return material.dynamic_factor() * float(material.viscosity_model().viscosity(np.zeros(1))[0])
 
 
@@ -34,9 +39,7 @@ def solves_implicitly(cfg, material, h, dt, implicit=True) -> bool:
     """Whether ``from_config`` gives the implicit solve (the same arguments)."""
     if not implicit or cfg.method != "auto":
         return implicit and cfg.method == "implicit"
-    if material.rheology is not None:
-        return True
-    # a Newtonian fluid: mu(0) is its viscosity, taken as it is and not from the model's
-    # kernel (on a fresh install this runs before ``rheosph.warmup``'s processes compile
-    # the kernels, so a kernel called here would compile serially ahead of them)
-    return viscous_dt_limit(h, float(material.density), material.dynamic_factor() * float(material.viscosity)) < dt
+    # a rheology model goes implicit whatever its mu(0), which is then not evaluated (that
+    # compiles the model's kernel: see ``zero_shear_viscosity``)
+    return material.rheology is not None or \
+        viscous_dt_limit(h, float(material.density), zero_shear_viscosity(material)) < dt
