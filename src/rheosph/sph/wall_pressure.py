@@ -91,19 +91,19 @@ def add_divergence_of_uniform(x, xb, fb_start, fb_idx, fb_f, bf_start, bf_idx, b
     D(v + u) = D v + D u costs O(wall pairs) when D v is known (a uniform acceleration
     between two solves, such as gravity)."""
     per = (period[0], period[1], period[2])  # a tuple: no reference counting per pair
+    u0 = u[0]
+    u1 = u[1]
+    u2 = u[2]
     for i in prange(x.shape[0]):
-        acc = 0.0
-        for s in range(np.uint64(fb_start[i]), np.uint64(fb_start[i + 1])):
-            b = np.uint64(fb_idx[s])
-            dx, dy, dz = pair_offset(x[i, 0], x[i, 1], x[i, 2], xb, b, per)
-            acc += psi_b[b] * fb_f[s] * (u[0] * dx + u[1] * dy + u[2] * dz)
-        out_f[i] += acc
+        # a fluid row's wall pairs as D v has them, with v_i = u (its fluid pairs give 0)
+        out_f[i] += divergence_wall_pairs(0.0, x[i, 0], x[i, 1], x[i, 2], u0, u1, u2, xb, fb_start, fb_idx, fb_f,
+                                          psi_b, i, per)
     for b in prange(xb.shape[0]):
         acc = 0.0
         for s in range(np.uint64(bf_start[b]), np.uint64(bf_start[b + 1])):
             j = np.uint64(bf_idx[s])
             dx, dy, dz = pair_offset(xb[b, 0], xb[b, 1], xb[b, 2], x, j, per)
-            acc -= bf_f[s] * (u[0] * dx + u[1] * dy + u[2] * dz)
+            acc -= bf_f[s] * (u0 * dx + u1 * dy + u2 * dz)
         out_b[b] += m * acc
 
 
