@@ -343,6 +343,19 @@ def density_alpha(x, xb, ff_start, ff_idx, fb_start, fb_idx, m, psi_b, h, W, dW,
     density_alpha_walls(x, xb, fb_start, fb_idx, psi_b, h, W, dW, period, m, gsum, rho, alpha)
 
 
+@njit(**DEVICE)
+def strain_of_gradient(gxx, gxy, gxz, gyx, gyy, gyz, gzx, gzy, gzz):
+    """The strain-rate tensor gamma = grad v + grad v^T [1/s] of a velocity gradient given
+    row by row (g_ab = d v_a / d x_b), as its six independent entries (xx, yy, zz, xy, xz, yz)."""
+    return 2.0 * gxx, 2.0 * gyy, 2.0 * gzz, gxy + gyx, gxz + gzx, gyz + gzy
+
+
+@njit(**DEVICE)
+def strain_norm(g0, g1, g2, g3, g4, g5):
+    """The shear rate sqrt(gamma : gamma) [1/s] of the six entries ``strain_of_gradient`` gives."""
+    return math.sqrt(g0 * g0 + g1 * g1 + g2 * g2 + 2.0 * (g3 * g3 + g4 * g4 + g5 * g5))
+
+
 @njit(**PARALLEL)
 def strain_rate(x, v, rho, xb, ff_start, ff_idx, ff_f, fb_start, fb_idx, fb_f, m, vol_b, wall, period, out):
     """Strain-rate tensor gamma = grad v + grad v^T as a 6-vector (xx, yy, zz, xy, xz, yz) [1/s],
@@ -409,14 +422,9 @@ def strain_rate(x, v, rho, xb, ff_start, ff_idx, ff_f, fb_start, fb_idx, fb_f, m
                 gzx += uz * dx
                 gzy += uz * dy
                 gzz += uz * dz
-        g0 = 2.0 * gxx
-        g1 = 2.0 * gyy
-        g2 = 2.0 * gzz
-        g3 = gxy + gyx
-        g4 = gxz + gzx
-        g5 = gyz + gzy
+        g0, g1, g2, g3, g4, g5 = strain_of_gradient(gxx, gxy, gxz, gyx, gyy, gyz, gzx, gzy, gzz)
         if out.shape[1] == 1:  # the shear rate only: the Frobenius norm of gamma
-            out[i, 0] = math.sqrt(g0 * g0 + g1 * g1 + g2 * g2 + 2.0 * (g3 * g3 + g4 * g4 + g5 * g5))
+            out[i, 0] = strain_norm(g0, g1, g2, g3, g4, g5)
         else:
             out[i, 0] = g0
             out[i, 1] = g1

@@ -4,14 +4,12 @@ walls and free surfaces; the Laplacian's per-particle normalisation on the prese
 arrangement; the exact Jacobi diagonal of the implicit matrix (issue 13; docs/method.md).
 """
 
-import math
-
 import numpy as np
 from numba import njit, prange
 
 from .._numba import DEVICE, PARALLEL
-from .operators import (MORRIS_EPS, morris_pair_weight, morris_wall_weight, pair_offset, wall_beta, wall_frame,
-                        wall_relative_velocity)
+from .operators import (MORRIS_EPS, morris_pair_weight, morris_wall_weight, pair_offset, strain_norm,
+                        strain_of_gradient, wall_beta, wall_frame, wall_relative_velocity)
 from .wall_pressure import divergence_wall_pairs, divergence_wall_row
 
 
@@ -154,13 +152,8 @@ def _gradient_finish(acc, i, correct, grad):
         grad[i, 6] = g20
         grad[i, 7] = g21
         grad[i, 8] = g22
-    e00 = 2.0 * g00
-    e11 = 2.0 * g11
-    e22 = 2.0 * g22
-    e01 = g01 + g10
-    e02 = g02 + g20
-    e12 = g12 + g21
-    return math.sqrt(e00 * e00 + e11 * e11 + e22 * e22 + 2.0 * (e01 * e01 + e02 * e02 + e12 * e12))
+    e0, e1, e2, e3, e4, e5 = strain_of_gradient(g00, g01, g02, g10, g11, g12, g20, g21, g22)
+    return strain_norm(e0, e1, e2, e3, e4, e5)
 
 
 #: a particle whose summation density is below this fraction of rho0 has an incomplete
