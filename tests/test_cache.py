@@ -17,7 +17,8 @@ from rheosph._numba import STAMP, drop_stale_caches, source_digest
 PACKAGE = Path(__file__).resolve().parents[1] / "src" / "rheosph"
 
 #: run in a fresh process on a copy of the package: D v of a small random cloud with
-#: ``sph.wall_pressure.divergence_all``, which inlines ``sph.operators.pair_offset``
+#: ``sph.wall_pressure.divergence_all``, which inlines ``sph.operators.pair_offset`` (with a
+#: period array: its minimum-image part, ``_minimum_image``)
 PROBE = r"""
 import json, sys
 sys.path.insert(0, sys.argv[1])
@@ -79,7 +80,7 @@ def test_a_missing_cache_folder_is_made_with_the_digest(tmp_path):
 
 
 def test_an_edited_device_function_reaches_the_kernels_that_inline_it(tmp_path):
-    """The measured failure, end to end: edit ``pair_offset`` in a copy of the package and
+    """The measured failure, end to end: edit ``pair_offset``'s minimum image in a copy of the package and
     run a kernel of another module that inlines it, each time in a fresh process."""
     root = tmp_path / "pkg"
     shutil.copytree(PACKAGE, root / "rheosph", ignore=shutil.ignore_patterns("__pycache__"))
@@ -95,9 +96,10 @@ def test_an_edited_device_function_reaches_the_kernels_that_inline_it(tmp_path):
     assert again["value"] == first["value"]
     ops = root / "rheosph" / "sph" / "operators.py"
     text = ops.read_text()
-    old = "    dx = xi0 - y[j, 0]\n"
-    assert old in text
-    ops.write_text(text.replace(old, "    dx = 2.0 * (xi0 - y[j, 0])\n", 1))
+    at = text.index("def _minimum_image(")
+    old = "    return dx, dy, dz\n"
+    assert old in text[at:]
+    ops.write_text(text[:at] + text[at:].replace(old, "    return 2.0 * dx, dy, dz\n", 1))
     edited, edited_again = probe(), probe()
     assert edited["hits"] == 0 and edited_again["hits"] == 1
     assert edited["value"] != first["value"]

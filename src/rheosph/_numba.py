@@ -38,6 +38,11 @@ FASTMATH = frozenset({"nsz", "arcp", "contract", "afn", "reassoc"})
 
 #: options for serial device functions (inlined into the parallel drivers)
 DEVICE = dict(cache=True, fastmath=set(FASTMATH), inline="always")
+#: options for device functions whose implementation is chosen by their arguments' types
+#: (``numba.extending.overload``): compiled into each calling kernel (and its cache) and left
+#: to LLVM to inline. Numba's own inlining (``inline="always"``) of such a choice trips an
+#: internal check of Numba 0.68.1 (NumbaIRAssumptionWarning) and was no faster (measured)
+DEVICE_OVERLOAD = dict(jit_options=dict(fastmath=set(FASTMATH)))
 #: device functions left to LLVM to inline or call: the neighbour search's cell scans.
 #: Numba's own inlining of them into every variant of the search made the set-up of the
 #: default scene compile in 23.5 s instead of 10.4 s on a fresh cache, and the search was

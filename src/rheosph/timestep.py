@@ -178,7 +178,9 @@ class Stepper:
         self.rho0 = float(settings.rho0)
         self.accel = np.asarray(settings.accel, dtype=np.float64)
         self.lo, self.hi, self.periodic = settings.domain
-        self.period = search.grid.period
+        # the kernels' periodic lengths: None without a periodic axis, so that they run their
+        # specialisation without the minimum image (sph.pair_offset)
+        self.period = search.grid.period if np.any(search.grid.period > 0.0) else None
         self.sort_every = int(settings.sort_every)
         self.max_density_error = float(settings.max_density_error)
         self._sorted_at = -(10**9)

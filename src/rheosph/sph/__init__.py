@@ -27,6 +27,7 @@ from .operators import (
     laplacian_viscous_accel,
     pair_offset,
     pair_vector,
+    periodic_lengths,
     strain_rate,
     within_support,
 )
@@ -47,6 +48,7 @@ __all__ = [
     "laplacian_viscous_accel",
     "pair_offset",
     "pair_vector",
+    "periodic_lengths",
     "pressure_accel_walls",
     "strain_rate",
     "wall_density",

@@ -31,8 +31,9 @@ class Discretisation:
         Kernel support radius [m].
     W, dW : int
         Kernel id (``rheosph.kernels.kernel_id``), the same for both.
-    period : (3,) float64
-        Periodic lengths [m], 0 on non-periodic axes.
+    period : (3,) float64 or None
+        Periodic lengths [m], 0 on non-periodic axes; None for a domain without periodic
+        axes (the kernels then compile without the minimum image: ``sph.pair_offset``).
     bf_start, bf_idx : CSR boundary-fluid lists (fluid neighbours of each boundary
         particle).
     ff_f, fb_f, bf_f : float32 arrays, one per slot of the three lists

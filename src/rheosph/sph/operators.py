@@ -9,17 +9,38 @@ import math
 
 import numpy as np
 from numba import njit, prange
+from numba.core import types
+from numba.extending import overload
 
-from .._numba import DEVICE, PARALLEL
+from .._numba import DEVICE, DEVICE_OVERLOAD, PARALLEL
 from ..kernels import kernel_coefficients, kernel_derivative, kernel_pair, kernel_value
 
 
-@njit(**DEVICE)
+def periodic_lengths(period):
+    """The periodic lengths a pair loop takes: ``None`` for a domain without periodic axes (the
+    step passes None then), else the (3,) lengths [m] as a tuple (0 on open axes; a tuple, so
+    that no array is reference-counted per pair). In a kernel, where each pair then costs
+    the three tests of ``pair_offset`` or none, the choice is made by the argument's type."""
+    return None if period is None else (float(period[0]), float(period[1]), float(period[2]))
+
+
 def pair_offset(xi0, xi1, xi2, y, j, period):
-    """(dx, dy, dz) of x_i - y_j for x_i given by its coordinates, minimum image on periodic axes."""
+    """(dx, dy, dz) of x_i - y_j for x_i given by its coordinates, minimum image on periodic axes.
+
+    ``period``: (3,) lengths [m], 0 on open axes (an array or a tuple), or ``None`` for a
+    domain without periodic axes. In a kernel the function is chosen by the type of
+    ``period`` when the kernel compiles: with None, the pair loops carry no test of the
+    axes. That specialisation took 0.87-0.89 of the time of the tested one in a D v sweep
+    (the paper's column, AMD EPYC, 1 and 2 threads; docs/performance.md)."""
     dx = xi0 - y[j, 0]
     dy = xi1 - y[j, 1]
     dz = xi2 - y[j, 2]
+    if period is not None:
+        dx, dy, dz = _minimum_image(dx, dy, dz, period)
+    return dx, dy, dz
+
+
+def _minimum_image(dx, dy, dz, period):
     if period[0] > 0.0:
         dx -= period[0] * math.floor(dx / period[0] + 0.5)
     if period[1] > 0.0:
@@ -27,6 +48,27 @@ def pair_offset(xi0, xi1, xi2, y, j, period):
     if period[2] > 0.0:
         dz -= period[2] * math.floor(dz / period[2] + 0.5)
     return dx, dy, dz
+
+
+_minimum_image_nb = njit(**DEVICE)(_minimum_image)
+
+
+@overload(periodic_lengths, **DEVICE_OVERLOAD)
+def _periodic_lengths_nb(period):
+    if isinstance(period, types.NoneType):
+        return lambda period: None
+    return lambda period: (period[0], period[1], period[2])
+
+
+@overload(pair_offset, **DEVICE_OVERLOAD)
+def _pair_offset_nb(xi0, xi1, xi2, y, j, period):
+    if isinstance(period, types.NoneType):
+        def open_axes(xi0, xi1, xi2, y, j, period):
+            return xi0 - y[j, 0], xi1 - y[j, 1], xi2 - y[j, 2]
+        return open_axes
+    def tested_axes(xi0, xi1, xi2, y, j, period):
+        return _minimum_image_nb(xi0 - y[j, 0], xi1 - y[j, 1], xi2 - y[j, 2], period)
+    return tested_axes
 
 
 @njit(**DEVICE)
@@ -143,7 +185,7 @@ def wall_relative_velocity(vi0, vi1, vi2, vb, wb, b, dx, dy, dz, nx, ny, nz, d_i
 
 @njit(**PARALLEL)
 def _pair_factors(xq, start, idx, xs, h, dW, period, out):
-    per = (period[0], period[1], period[2])  # a tuple: no reference counting per pair
+    per = periodic_lengths(period)  # None or a tuple: see pair_offset
     c = kernel_coefficients(dW, dW, h)  # once per pass: no branch on the kernel per pair
     for i in prange(xq.shape[0]):
         xi0 = xq[i, 0]  # held in registers: the stores to out may alias xq for all Numba knows
@@ -157,7 +199,7 @@ def _pair_factors(xq, start, idx, xs, h, dW, period, out):
 @njit(**PARALLEL)
 def _support_counts(x, start, idx, h, period):
     """Per row, how many pairs of the lists lie within h (CSR start of the kept lists)."""
-    per = (period[0], period[1], period[2])  # a tuple: no reference counting per pair
+    per = periodic_lengths(period)  # None or a tuple: see pair_offset
     n = x.shape[0]
     h2 = h * h
     counts = np.empty(n + 1, dtype=np.int64)
@@ -180,7 +222,7 @@ def _support_filter(x, start, idx, h, period, out_start, out_idx):
     Branch-free: each pair is written to the row's next free slot, which advances only for
     a pair within h (about one pair in four of a Verlet list is not, too irregular to
     predict)."""
-    per = (period[0], period[1], period[2])  # a tuple: no reference counting per pair
+    per = periodic_lengths(period)  # None or a tuple: see pair_offset
     h2 = h * h
     for i in prange(x.shape[0]):
         q = out_start[i]
@@ -201,7 +243,7 @@ def _support_sums(x, start, idx, m, h, W, dW, period, rho_self, out_f, rho, gsum
     """Gradient factors (``out_f``, indexed like ``idx``), rho_i and the alpha sums of the
     pairs of the lists, all of them within the support; ``rho_self`` [kg/m^3] is added to
     every rho_i (m W(0) for lists without the self pair, else 0)."""
-    per = (period[0], period[1], period[2])  # a tuple: no reference counting per pair
+    per = periodic_lengths(period)  # None or a tuple: see pair_offset
     c = kernel_coefficients(W, dW, h)  # once per pass: no branch on the kernel per pair
     for i in prange(x.shape[0]):
         r_i = rho_self
@@ -268,7 +310,7 @@ def within_support(x, start, idx, m, h, W, dW, period, exact=False, self_pair=Tr
 def density_alpha_walls(x, xb, fb_start, fb_idx, psi_b, h, W, dW, period, m, gsum, rho, alpha):
     """Add the wall terms to the fluid part of the density from ``within_support`` and compute
     alpha_i: together the same as ``density_alpha`` (``rho`` is completed in place)."""
-    per = (period[0], period[1], period[2])  # a tuple: no reference counting per pair
+    per = periodic_lengths(period)  # None or a tuple: see pair_offset
     c = kernel_coefficients(W, dW, h)  # once per pass: no branch on the kernel per pair
     for i in prange(x.shape[0]):
         r_i = rho[i]
@@ -371,7 +413,7 @@ def strain_rate(x, v, rho, xb, ff_start, ff_idx, ff_f, fb_start, fb_idx, fb_f, m
     gradW_ij = grad_i W(x_i - x_j) the consistent sign is v_j - v_i (exact for
     linear fields on a full neighbourhood).
     """
-    per = (period[0], period[1], period[2])  # a tuple: no reference counting per pair
+    per = periodic_lengths(period)  # None or a tuple: see pair_offset
     n = x.shape[0]
     for i in prange(n):
         xi0 = x[i, 0]
@@ -593,7 +635,7 @@ def laplacian_viscous_accel(x, v, rho, mu, xb, vb, wb, ff_start, ff_idx, ff_f, f
     meets the wall at every distance, and the mirror put the no-slip point off the face
     (docs/method.md, circular Couette). ``face`` <= 0: the mirror.
     """
-    per = (period[0], period[1], period[2])  # a tuple: no reference counting per pair
+    per = periodic_lengths(period)  # None or a tuple: see pair_offset
     n = x.shape[0]
     eps2 = MORRIS_EPS * h * h
     for i in prange(n):

@@ -8,8 +8,8 @@ import numpy as np
 from numba import njit, prange
 
 from .._numba import DEVICE, PARALLEL
-from .operators import (MORRIS_EPS, morris_pair_weight, morris_wall_weight, pair_offset, strain_norm,
-                        strain_of_gradient, wall_beta, wall_frame, wall_relative_velocity)
+from .operators import (MORRIS_EPS, morris_pair_weight, morris_wall_weight, pair_offset, periodic_lengths,
+                        strain_norm, strain_of_gradient, wall_beta, wall_frame, wall_relative_velocity)
 from .wall_pressure import divergence_wall_pairs, divergence_wall_row
 
 
@@ -68,7 +68,7 @@ def divergence_and_shear_rate(x, v, rho, xb, vb, wb, ff_start, ff_idx, ff_f, fb_
     (Nb,). Both read the pair's offset, factor and v_j, so the step's first divergence
     evaluation and the velocity gradient of the same velocity cost one sweep (on the paper's
     column 0.71-0.73 ms against 1.01-1.09 ms for the two kernels, 2 threads)."""
-    per = (period[0], period[1], period[2])
+    per = periodic_lengths(period)  # None or a tuple: see pair_offset
     rows = div.shape[0] > 0
     for i in prange(x.shape[0]):
         xi0 = x[i, 0]
@@ -174,7 +174,7 @@ def laplacian_local_scale(x, rho, xb, ff_start, ff_idx, ff_f, fb_start, fb_idx, 
     arrangements it differs by up to about 1 % (measured: 0.9874-0.998 in a sliding channel),
     which the lattice value left as a bias that did not shrink with the spacing. A particle
     with rho_i < LOCAL_SCALE_MIN_DENSITY rho0 (free surface) takes ``fallback``."""
-    per = (period[0], period[1], period[2])
+    per = periodic_lengths(period)  # None or a tuple: see pair_offset
     eps2 = MORRIS_EPS * h * h
     for i in prange(x.shape[0]):
         if rho[i] < LOCAL_SCALE_MIN_DENSITY * rho0:
@@ -215,7 +215,7 @@ def laplacian_local_scale_transpose(x, rho, mu, grad, xb, ff_start, ff_idx, ff_f
     """``laplacian_local_scale`` into ``out`` and ``transpose_stress_accel`` of ``grad`` (N, 9)
     and ``mu`` into ``acc_t`` (N, 3) [m/s^2] in one traversal of the pairs (the same device
     functions as those two kernels: the implicit solve's first sweep of a step)."""
-    per = (period[0], period[1], period[2])
+    per = periodic_lengths(period)  # None or a tuple: see pair_offset
     eps2 = MORRIS_EPS * h * h
     for i in prange(x.shape[0]):
         xi0 = x[i, 0]
@@ -290,7 +290,7 @@ def laplacian_assemble(x, rho, mu, xb, ff_start, ff_idx, ff_f, fb_start, fb_idx,
     well was slower than ``laplacian_apply_two`` after it (2.2 against 1.1 + 0.8 ms on the
     paper's column, in one process: the extra sums and branches in the pair loop cost more
     than a second traversal)."""
-    per = (period[0], period[1], period[2])
+    per = periodic_lengths(period)  # None or a tuple: see pair_offset
     eps2 = MORRIS_EPS * h * h
     for i in prange(x.shape[0]):
         xi0 = x[i, 0]
@@ -383,7 +383,7 @@ def transpose_stress_accel(x, rho, mu, grad, ff_start, ff_idx, ff_f, m, period, 
     (N, 9): grad[i, 3 a + l] = d v_a / d x_l (``corrected_shear_rate``). For incompressible
     flow div(mu grad v^T) = grad mu . grad v^T: zero for a uniform mu, not zero wherever mu
     varies across a curved flow."""
-    per = (period[0], period[1], period[2])
+    per = periodic_lengths(period)  # None or a tuple: see pair_offset
     for i in prange(x.shape[0]):
         xi0 = x[i, 0]
         xi1 = x[i, 1]

@@ -27,7 +27,7 @@ from numba import njit, prange
 
 from .._numba import DEVICE, PARALLEL
 from ..kernels import kernel_coefficients, kernel_pair
-from .operators import _grad_factor, pair_offset, pair_vector
+from .operators import _grad_factor, pair_offset, pair_vector, periodic_lengths
 
 
 @njit(**PARALLEL)
@@ -37,7 +37,7 @@ def divergence_all(x, v, xb, ff_start, ff_idx, ff_f, fb_start, fb_idx, fb_f, bf_
 
     ``ff_f``, ``fb_f``, ``bf_f`` are the step's kernel-gradient factors dW(r)/r of each pair
     (``grad_factors``), so the iteration evaluates no kernel."""
-    per = (period[0], period[1], period[2])  # a tuple: no reference counting per pair
+    per = periodic_lengths(period)  # None or a tuple: see pair_offset
     n = x.shape[0]
     for i in prange(n):
         acc = 0.0
@@ -90,7 +90,7 @@ def add_divergence_of_uniform(x, xb, fb_start, fb_idx, fb_f, bf_start, bf_idx, b
     The fluid-fluid terms vanish ((u - u) . gradW = 0), so only the fluid-wall pairs count:
     D(v + u) = D v + D u costs O(wall pairs) when D v is known (a uniform acceleration
     between two solves, such as gravity)."""
-    per = (period[0], period[1], period[2])  # a tuple: no reference counting per pair
+    per = periodic_lengths(period)  # None or a tuple: see pair_offset
     u0 = u[0]
     u1 = u[1]
     u2 = u[2]
@@ -113,7 +113,7 @@ def pressure_accel_walls(x, pi_f, pi_b, xb, ff_start, ff_idx, ff_f, fb_start, fb
     """a = -D^T pi [m/s^2] (see the module docstring), with the pair factors of ``divergence_all``.
 
     Writes ``out = scale * a``, or adds it (``accumulate``): v += dt a in the same pass."""
-    per = (period[0], period[1], period[2])  # a tuple: no reference counting per pair
+    per = periodic_lengths(period)  # None or a tuple: see pair_offset
     n = x.shape[0]
     for k in prange(n):
         pk = pi_f[k]
@@ -151,7 +151,7 @@ def pressure_accel_walls(x, pi_f, pi_b, xb, ff_start, ff_idx, ff_f, fb_start, fb
 def wall_diagonal(x, xb, bf_start, bf_idx, m, h, dW, period, out):
     """Diagonal of D D^T for the wall rows: sum_j m^2 |gradW_bj|^2 over fluid neighbours j.
     (For a fluid row it is rho_i / alpha_i, see ``density_alpha``.)"""
-    per = (period[0], period[1], period[2])  # a tuple: no reference counting per pair
+    per = periodic_lengths(period)  # None or a tuple: see pair_offset
     c = kernel_coefficients(dW, dW, h)
     for b in prange(xb.shape[0]):
         sq = 0.0
@@ -166,7 +166,7 @@ def wall_diagonal(x, xb, bf_start, bf_idx, m, h, dW, period, out):
 @njit(**PARALLEL)
 def wall_density(x, xb, bf_start, bf_idx, m, h, W, period, rho_static, out):
     """Density of wall particles [kg/m^3]: rho_static_b (wall-wall part) + sum_j m W_bj."""
-    per = (period[0], period[1], period[2])  # a tuple: no reference counting per pair
+    per = periodic_lengths(period)  # None or a tuple: see pair_offset
     c = kernel_coefficients(W, W, h)
     for b in prange(xb.shape[0]):
         acc = rho_static[b]
