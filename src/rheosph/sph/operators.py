@@ -197,8 +197,11 @@ def _pair_factors(xq, start, idx, xs, h, dW, period, out):
 
 
 @njit(**PARALLEL)
-def _support_counts(x, start, idx, h, period):
-    """Per row, how many pairs of the lists lie within h (CSR start of the kept lists)."""
+def _support_counts(x, start, idx, h, period, kept):
+    """Per row, how many pairs of the lists lie within h (returned: the CSR start of the kept
+    lists), and for each pair whether it does (``kept``, one bool per slot of ``idx``). The
+    loop stores no index, so LLVM vectorises it; the distances are not computed again for
+    the copy (``_support_filter``)."""
     per = periodic_lengths(period)  # None or a tuple: see pair_offset
     n = x.shape[0]
     h2 = h * h
@@ -211,31 +214,25 @@ def _support_counts(x, start, idx, h, period):
         xi2 = x[i, 2]
         for s in range(np.uint64(start[i]), np.uint64(start[i + 1])):
             dx, dy, dz = pair_offset(xi0, xi1, xi2, x, np.uint64(idx[s]), per)
-            c += dx * dx + dy * dy + dz * dz < h2
+            inside = dx * dx + dy * dy + dz * dz < h2
+            kept[s] = inside
+            c += inside
         counts[i + 1] = c
     return np.cumsum(counts)
 
 
 @njit(**PARALLEL)
-def _support_filter(x, start, idx, h, period, out_start, out_idx):
-    """Copy the pairs of the lists that lie within h to ``out_idx`` at ``out_start``.
-    Branch-free: each pair is written to the row's next free slot, which advances only for
-    a pair within h (about one pair in four of a Verlet list is not, too irregular to
-    predict)."""
-    per = periodic_lengths(period)  # None or a tuple: see pair_offset
-    h2 = h * h
-    for i in prange(x.shape[0]):
+def _support_filter(start, idx, kept, out_start, out_idx):
+    """Copy the pairs marked in ``kept`` to ``out_idx`` at ``out_start``. Branch-free: each
+    pair is written to the row's next free slot, which advances only for a kept pair (about
+    one pair in four of a Verlet list is not, too irregular to predict)."""
+    for i in prange(out_start.shape[0] - 1):
         q = out_start[i]
         end = out_start[i + 1]  # never write past the row: the next one may be another thread's
-        xi0 = x[i, 0]
-        xi1 = x[i, 1]
-        xi2 = x[i, 2]
         for s in range(np.uint64(start[i]), np.uint64(start[i + 1])):
-            j = idx[s]
-            dx, dy, dz = pair_offset(xi0, xi1, xi2, x, np.uint64(j), per)
             if q < end:
-                out_idx[q] = j
-            q += dx * dx + dy * dy + dz * dz < h2
+                out_idx[q] = idx[s]
+            q += kept[s]
 
 
 @njit(**PARALLEL)
@@ -297,9 +294,11 @@ def within_support(x, start, idx, m, h, W, dW, period, exact=False, self_pair=Tr
     if exact:
         out_start, out_idx = start, idx
     else:
-        out_start = _support_counts(x, start, idx, float(h), period)
+        kept = np.empty(idx.shape[0], dtype=np.bool_)
+        out_start = _support_counts(x, start, idx, float(h), period, kept)
         out_idx = np.empty(out_start[n], dtype=np.int32)
-        _support_filter(x, start, idx, float(h), period, out_start, out_idx)
+        _support_filter(start, idx, kept, out_start, out_idx)
+        del kept
     f = np.empty(out_idx.shape[0], dtype=np.float32)
     rho_self = 0.0 if self_pair else float(m) * kernel_value(W, 0.0, float(h))
     _support_sums(x, out_start, out_idx, float(m), float(h), W, dW, period, rho_self, f, rho, gsum)
