@@ -17,10 +17,10 @@ from ..kernels import kernel_coefficients, kernel_derivative, kernel_pair, kerne
 
 
 def periodic_lengths(period):
-    """The periodic lengths a pair loop takes: ``None`` for a domain without periodic axes (the
-    step passes None then), else the (3,) lengths [m] as a tuple (0 on open axes; a tuple, so
-    that no array is reference-counted per pair). In a kernel, where each pair then costs
-    the three tests of ``pair_offset`` or none, the choice is made by the argument's type."""
+    """The periodic lengths a kernel's pair loop takes: ``None`` where the domain has no
+    periodic axis (the step then passes None), else the (3,) lengths [m] as a tuple (0 on
+    open axes; a tuple, so that no array is reference-counted per pair). In a kernel the
+    implementation is chosen by the argument's type, as for ``pair_offset``."""
     return None if period is None else (float(period[0]), float(period[1]), float(period[2]))
 
 
@@ -66,6 +66,7 @@ def _pair_offset_nb(xi0, xi1, xi2, y, j, period):
         def open_axes(xi0, xi1, xi2, y, j, period):
             return xi0 - y[j, 0], xi1 - y[j, 1], xi2 - y[j, 2]
         return open_axes
+
     def tested_axes(xi0, xi1, xi2, y, j, period):
         return _minimum_image_nb(xi0 - y[j, 0], xi1 - y[j, 1], xi2 - y[j, 2], period)
     return tested_axes
