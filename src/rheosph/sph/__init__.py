@@ -7,8 +7,9 @@ otherwise; the operators that take pair factors accept lists with or without it:
 factor is 0) and fluid-boundary lists ``(fb_start, fb_idx)``, the fluid
 particle mass ``m`` [kg], the kernel support ``h`` [m], the kernel id
 ``W`` = ``dW`` (``rheosph.kernels.kernel_id``) and ``period`` (3,) [m] (0 = not
-periodic). They loop over fluid particles i, read neighbours j and write only
-row i (gather, no races).
+periodic), or None for a domain without periodic axes (the kernels then compile without
+the minimum image: ``pair_offset``). They loop over fluid particles i, read neighbours j
+and write only row i (gather, no races).
 
 Pair conventions, used everywhere: ``x_ij = x_i - x_j`` (minimum image on
 periodic axes), ``v_ij = v_i - v_j``, ``gradW_ij = grad_i W(x_ij) = dW(r) x_ij / r``.
