@@ -80,8 +80,8 @@ def test_a_missing_cache_folder_is_made_with_the_digest(tmp_path):
 
 
 def test_an_edited_device_function_reaches_the_kernels_that_inline_it(tmp_path):
-    """The measured failure, end to end: edit ``pair_offset``'s minimum image in a copy of the package and
-    run a kernel of another module that inlines it, each time in a fresh process."""
+    """The measured failure, end to end: edit ``pair_offset``'s minimum image in a copy of the
+    package and run a kernel of another module that inlines it, each time in a fresh process."""
     root = tmp_path / "pkg"
     shutil.copytree(PACKAGE, root / "rheosph", ignore=shutil.ignore_patterns("__pycache__"))
     env = {k: v for k, v in os.environ.items() if k not in ("RHEOSPH_KEEP_CACHE", "NUMBA_CACHE_DIR")}

@@ -30,8 +30,7 @@ def pair_offset(xi0, xi1, xi2, y, j, period):
     ``period``: (3,) lengths [m], 0 on open axes (an array or a tuple), or ``None`` for a
     domain without periodic axes. In a kernel the function is chosen by the type of
     ``period`` when the kernel compiles: with None, the pair loops carry no test of the
-    axes. That specialisation took 0.87-0.89 of the time of the tested one in a D v sweep
-    (the paper's column, AMD EPYC, 1 and 2 threads; docs/performance.md)."""
+    axes (what that saves: docs/performance.md, "Measurements behind code choices")."""
     dx = xi0 - y[j, 0]
     dy = xi1 - y[j, 1]
     dz = xi2 - y[j, 2]
