@@ -3,9 +3,9 @@
 from dataclasses import dataclass, field, fields
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
-from ._numba import PARALLEL
+from ._numba import SERIAL
 from .linalg import dot
 
 
@@ -46,18 +46,18 @@ def kinetic_energy(m: float, v: np.ndarray) -> float:
     return 0.5 * m * dot(v, v)
 
 
-@njit(**PARALLEL)
+@njit(**SERIAL)
 def _bad_counts(x, v, lo, hi, periodic):
     """(particles with a non-finite position or velocity, the first of them, particles outside
-    [lo, hi] on a non-periodic axis, the first of them; -1: none). One parallel pass of
-    integer sums and minima (the same on any thread count), with no per-particle flag arrays
-    to allocate and sum."""
+    [lo, hi] on a non-periodic axis, the first of them; -1: none). One serial pass, with no
+    per-particle flag arrays to allocate and sum: a parallel loop compiled in 1.7 s against
+    0.3 s (a fresh install's start-up) for a pass that takes microseconds a step."""
     n = x.shape[0]
     n_bad = 0
     first_bad = n
     n_out = 0
     first_out = n
-    for i in prange(n):
+    for i in range(n):
         bad = False
         out = False
         for a in range(3):

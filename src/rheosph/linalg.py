@@ -42,7 +42,7 @@ def _block(n, t):
 
 @njit(**PARALLEL)
 def _residual(b, ax, r):
-    part = np.zeros(BLOCKS)
+    part = np.empty(BLOCKS)  # every block writes its entry
     for t in prange(BLOCKS):
         lo, hi = _block(r.shape[0], t)
         acc = 0.0
@@ -93,7 +93,7 @@ def combine(out, a, beta, b, scale=1.0):
 @njit(**PARALLEL)
 def _precondition(r, diag, inv, p):
     """inv = 1 / diag, p = r inv; returns r . p."""
-    part = np.zeros(BLOCKS)
+    part = np.empty(BLOCKS)  # every block writes its entry
     for t in prange(BLOCKS):
         lo, hi = _block(r.shape[0], t)
         acc = 0.0
@@ -109,7 +109,7 @@ def _precondition(r, diag, inv, p):
 
 @njit(**PARALLEL)
 def _dot(p, ap):
-    part = np.zeros(BLOCKS)
+    part = np.empty(BLOCKS)  # every block writes its entry
     for t in prange(BLOCKS):
         lo, hi = _block(p.shape[0], t)
         acc = 0.0
@@ -122,7 +122,7 @@ def _dot(p, ap):
 @njit(**PARALLEL)
 def _advance(x, r, p, ap, inv, step):
     """x += step p, r -= step A p; returns (r . z, r . r) with z = r inv (inv = 1 / diag)."""
-    part = np.zeros((BLOCKS, 2))
+    part = np.empty((BLOCKS, 2))  # every block writes its entries
     for t in prange(BLOCKS):
         lo, hi = _block(x.shape[0], t)
         rz = 0.0

@@ -17,24 +17,12 @@ from ..sph import pair_vector
 from ..state import BoundaryState
 
 
-@njit(**PARALLEL)
-def _volumes(xb, start, idx, h, W, period, out):
-    for b in prange(xb.shape[0]):
-        s = 0.0
-        for q in range(start[b], start[b + 1]):
-            k = idx[q]
-            dx, dy, dz, r = pair_vector(xb, b, xb, k, period)
-            s += kernel_value(W, r, h)
-        out[b] = 1.0 / s
-
-
 def boundary_volumes(xb: np.ndarray, nbrs, h: float, W, period) -> np.ndarray:
     """V_b [m^3] from boundary-boundary neighbour lists ``nbrs`` (self included); ``W`` is a
     kernel id (``rheosph.kernels.kernel_id``)."""
-    out = np.empty(xb.shape[0])
-    if xb.shape[0]:
-        _volumes(xb, nbrs.start, nbrs.idx, h, W, np.asarray(period, dtype=np.float64), out)
-    return out
+    # the kernel sum with unit weights: one compiled sweep for both (a second one cost 2 s
+    # of a fresh install's start-up)
+    return 1.0 / wall_rest_density(xb, nbrs, h, W, period, np.ones(xb.shape[0]))
 
 
 def wall_particles(xb: np.ndarray, nbrs, h: float, W, period, rho0: float, lattice, lattice_volume: float):
@@ -55,6 +43,7 @@ def wall_particles(xb: np.ndarray, nbrs, h: float, W, period, rho0: float, latti
 
 @njit(**PARALLEL)
 def _wall_density(xb, start, idx, h, W, period, psi, out):
+    """out_b = sum_k psi_k W_bk over the lists (with psi = 1: the kernel sum)."""
     for b in prange(xb.shape[0]):
         s = 0.0
         for q in range(start[b], start[b + 1]):

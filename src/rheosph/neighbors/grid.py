@@ -155,16 +155,18 @@ def _any_in_box(start, lo, cell, dims, xmin, xmax):
     return False
 
 
-@njit(**PARALLEL)
+@njit(**SERIAL)
 def _bounds(x):
-    """Per-axis minimum and maximum of the points (N,3), N >= 1."""
+    """Per-axis minimum and maximum of the points (N,3), N >= 1. Serial: a parallel loop
+    compiled in 1.7 s against 0.3 s (a fresh install's start-up), for a pass that takes
+    microseconds a step."""
     lo0 = x[0, 0]
     lo1 = x[0, 1]
     lo2 = x[0, 2]
     hi0 = lo0
     hi1 = lo1
     hi2 = lo2
-    for i in prange(x.shape[0]):
+    for i in range(x.shape[0]):
         lo0 = min(lo0, x[i, 0])
         lo1 = min(lo1, x[i, 1])
         lo2 = min(lo2, x[i, 2])
@@ -281,7 +283,7 @@ def _scan(i, xq, xs_sorted, start, lo, cell, dims, period, r2max, out, pos, cap)
             column = (ax * dims[1] + ay) * dims[2]
             for run in range(nruns):
                 if wrap_z:
-                    z0 = _wrap_cell(cz - 1 + run, dims[2], True)
+                    z0 = _wrap_cell(cz - 1 + run, dims[2], pz)  # pz, not True: no literal specialisation
                     s0 = start[column + z0]
                     s1 = start[column + z0 + 1]
                 else:
@@ -331,7 +333,7 @@ def _scan_bounded(i, xq, xs_sorted, start, lo, cell, dims, r2max, out, pos, cap)
     cx, cy, cz = _cell_of(xq, i, lo, cell, dims)
     z0 = max(cz - 1, 0)
     z1 = min(cz + 1, dims[2] - 1) + 1
-    cnt = 0
+    cnt = np.int64(0)  # not a literal 0: one specialisation of _scan_run
     for ax in range(max(cx - 1, 0), min(cx + 1, dims[0] - 1) + 1):
         for ay in range(max(cy - 1, 0), min(cy + 1, dims[1] - 1) + 1):
             column = (ax * dims[1] + ay) * dims[2]
@@ -362,7 +364,7 @@ def _scan_forward(i, own, xq, xs_sorted, start, dims, r2max, out, pos, cap):
     z0 = max(cz - 1, 0)
     z1 = min(cz + 1, dims[2] - 1) + 1
     column = (cx * dims[1] + cy) * dims[2]
-    cnt = _scan_run(qx, qy, qz, xs_sorted, own + 1, start[column + z1], r2max, out, pos, 0, cap)
+    cnt = _scan_run(qx, qy, qz, xs_sorted, own + 1, start[column + z1], r2max, out, pos, np.int64(0), cap)
     if cy + 1 < dims[1]:
         column = (cx * dims[1] + cy + 1) * dims[2]
         cnt = _scan_run(qx, qy, qz, xs_sorted, start[column + z0], start[column + z1], r2max, out, pos, cnt, cap)
@@ -374,14 +376,16 @@ def _scan_forward(i, own, xq, xs_sorted, start, dims, r2max, out, pos, cap):
 
 
 @njit(**CALLED)
-def _scan_row(i, own, forward, xq, xs_sorted, start, lo, cell, dims, period, periodic, r2max, out, pos, cap):
-    """``_scan_forward`` for a half search, else ``_scan`` on a grid with a periodic axis and
-    ``_scan_bounded`` on one without."""
+def _scan_row(i, own, forward, xq, xs_sorted, start, lo, cell, dims, period, r2max, out, pos, cap):
+    """``_scan_forward`` for a half search, else ``_scan_bounded`` on a grid without periodic
+    axes (``period`` None) and ``_scan`` on one with. The test of ``period`` is decided when
+    the function compiles (Numba prunes the branch of a None argument), so a grid without
+    periodic axes never compiles ``_scan`` (2 s of a fresh install's start-up)."""
     if forward:
         return _scan_forward(i, own, xq, xs_sorted, start, dims, r2max, out, pos, cap)
-    if periodic:
-        return _scan(i, xq, xs_sorted, start, lo, cell, dims, period, r2max, out, pos, cap)
-    return _scan_bounded(i, xq, xs_sorted, start, lo, cell, dims, r2max, out, pos, cap)
+    if period is None:
+        return _scan_bounded(i, xq, xs_sorted, start, lo, cell, dims, r2max, out, pos, cap)
+    return _scan(i, xq, xs_sorted, start, lo, cell, dims, period, r2max, out, pos, cap)
 
 
 @njit(**PARALLEL)
@@ -399,7 +403,6 @@ def _query(xq, xs_sorted, start, order, lo, cell, dims, period, radius, exclude_
     periodic axes): the half search of ``_scan_forward``, each pair in one of its two rows."""
     n = xq.shape[0]
     r2max = radius * radius
-    periodic = period[0] > 0.0 or period[1] > 0.0 or period[2] > 0.0
     nbr_start = np.empty(n + 1, dtype=np.int64)
     nbr_start[0] = 0
     idx = np.empty(max(capacity, 1), dtype=np.int32)
@@ -408,7 +411,7 @@ def _query(xq, xs_sorted, start, order, lo, cell, dims, period, radius, exclude_
     counts = np.empty(min(chunk, max(n, 1)), dtype=np.int64)  # ... and listed
     own = np.full(n if exclude_self else 0, -1, dtype=np.int64)  # the query's own slot
     if exclude_self:
-        for s in prange(order.shape[0]):
+        for s in range(order.shape[0]):  # serial: O(N) loads; a prange here cost 1 s of compiling
             j = order[s]
             dx = xq[j, 0] - xs_sorted[s, 0]
             dy = xq[j, 1] - xs_sorted[s, 1]
@@ -421,7 +424,7 @@ def _query(xq, xs_sorted, start, order, lo, cell, dims, period, radius, exclude_
         for t in prange(m):
             i = c0 + t
             o = own[i] if exclude_self else -1
-            found[t] = _scan_row(i, o, forward, xq, xs_sorted, start, lo, cell, dims, period, periodic, r2max, scratch,
+            found[t] = _scan_row(i, o, forward, xq, xs_sorted, start, lo, cell, dims, period, r2max, scratch,
                                  t * width, width)
             counts[t] = found[t] - (skip_own and o >= 0)
         for t in range(m):
@@ -441,7 +444,8 @@ def _query(xq, xs_sorted, start, order, lo, cell, dims, period, radius, exclude_
                 row = scratch[t * width:t * width + k]
             else:
                 row = np.empty(k, dtype=np.int32)
-                _scan_row(i, o, forward, xq, xs_sorted, start, lo, cell, dims, period, periodic, r2max, row, 0, k)
+                _scan_row(i, o, forward, xq, xs_sorted, start, lo, cell, dims, period, r2max, row,
+                          np.int64(0), k)
             for q in range(k):
                 sl = row[q]
                 if sl != skip:  # false once a row at most: predicted
@@ -531,9 +535,10 @@ def query(xq: np.ndarray, xs: np.ndarray, cells: CellIndex, grid: Grid, radius: 
         raise ValueError(f"cells hold {cells.order.shape[0]} points, the sources {xs.shape[0]}")
     # the queries are the sources on a grid without periodic axes: search half the pairs
     # (each in one of its two rows) and mirror them; wrapped stencils keep the full search
-    forward = bool(exclude_self and not np.any(grid.period > 0.0))
+    periodic = bool(np.any(grid.period > 0.0))
+    forward = exclude_self and not periodic
     start, buf = _query(xq, cells.points, cells.start, cells.order, grid.lo, grid.cell, grid.dims,
-                        grid.period, float(radius), exclude_self, forward,
+                        grid.period if periodic else None, float(radius), exclude_self, forward,
                         int(capacity) // 2 + 1024 if forward else int(capacity), _WIDTH, _CHUNK)
     total = int(start[-1])
     if forward:
@@ -547,10 +552,9 @@ def query(xq: np.ndarray, xs: np.ndarray, cells: CellIndex, grid: Grid, radius: 
 
 
 @njit(**SERIAL)
-def _active_transpose(start, idx, local):
-    """``local``: (n_sources,) all -1 on entry, and again on return (so a caller can keep it:
-    the work is O(pairs + K log K), nothing per source)."""
-    n = start.shape[0] - 1
+def _mark_active(idx, local):
+    """The distinct sources of ``idx``, in order of first occurrence; each one's ``local``
+    entry set from -1 to 0 (``local``: (n_sources,) all -1 on entry)."""
     m = idx.shape[0]
     seen = np.empty(m, dtype=np.int64)
     n_act = 0
@@ -560,7 +564,17 @@ def _active_transpose(start, idx, local):
             local[b] = 0
             seen[n_act] = b
             n_act += 1
-    active = np.sort(seen[:n_act])
+    return seen[:n_act]
+
+
+@njit(**SERIAL)
+def _transpose_active(start, idx, local, active):
+    """The transpose of the lists over the sorted ``active`` sources of ``_mark_active``;
+    ``local`` is all -1 again on return (so a caller can keep it: the work is O(pairs + K),
+    nothing per source)."""
+    n = start.shape[0] - 1
+    m = idx.shape[0]
+    n_act = active.shape[0]
     for k in range(n_act):
         local[active[k]] = k
     t_start = np.zeros(n_act + 1, dtype=np.int64)
@@ -579,7 +593,7 @@ def _active_transpose(start, idx, local):
             fill[k] += 1
     for k in range(n_act):
         local[active[k]] = -1
-    return active, local_idx, t_start, t_idx
+    return local_idx, t_start, t_idx
 
 
 def active_transpose(lists: NeighborList, n_sources: int, work: np.ndarray = None):
@@ -610,7 +624,10 @@ def active_transpose(lists: NeighborList, n_sources: int, work: np.ndarray = Non
         work = np.full(int(n_sources), -1, dtype=np.int64)
     elif work.shape[0] != n_sources:
         raise ValueError(f"work has {work.shape[0]} entries for {n_sources} sources")
-    active, local_idx, t_start, t_idx = _active_transpose(lists.start, lists.idx, work)
+    # the sort in NumPy, between two compiled passes: Numba's own sort took 2.3 of the 3.0 s
+    # that compiling this function took in one piece (docs/performance.md, "Start-up")
+    active = np.sort(_mark_active(lists.idx, work))
+    local_idx, t_start, t_idx = _transpose_active(lists.start, lists.idx, work, active)
     return active, NeighborList(lists.start, local_idx), NeighborList(t_start, t_idx)
 
 

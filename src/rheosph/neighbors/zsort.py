@@ -1,9 +1,9 @@
 """Z-order (Morton) sort of particles by their grid cell, for cache locality."""
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
-from .._numba import DEVICE, PARALLEL
+from .._numba import DEVICE, SERIAL
 from .grid import _cell_of
 
 
@@ -19,11 +19,13 @@ def _spread21(v):
     return v
 
 
-@njit(**PARALLEL)
+@njit(**SERIAL)
 def _morton_keys(x, lo, cell, dims):
+    """Z-order key of each point's cell. Serial: it runs once per re-sort, and a parallel
+    loop cost 1 s of a fresh install's start-up."""
     n = x.shape[0]
     key = np.empty(n, dtype=np.int64)
-    for i in prange(n):
+    for i in range(n):
         cx, cy, cz = _cell_of(x, i, lo, cell, dims)  # the clamped cell, as binning computes it
         key[i] = _spread21(cx) | (_spread21(cy) << 1) | (_spread21(cz) << 2)
     return key
