@@ -50,8 +50,9 @@ def kinetic_energy(m: float, v: np.ndarray) -> float:
 def _bad_counts(x, v, lo, hi, periodic):
     """(particles with a non-finite position or velocity, the first of them, particles outside
     [lo, hi] on a non-periodic axis, the first of them; -1: none). One serial pass, with no
-    per-particle flag arrays to allocate and sum: a parallel loop compiled in 1.7 s against
-    0.3 s (a fresh install's start-up) for a pass that takes microseconds a step."""
+    per-particle flag arrays to allocate and sum. As a parallel loop it compiled in 1.6-1.8 s
+    against 0.4 s (a fresh install's start-up) and took 0.07 against 0.11 ms a step on the
+    paper's column."""
     n = x.shape[0]
     n_bad = 0
     first_bad = n

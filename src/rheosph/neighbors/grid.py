@@ -157,9 +157,9 @@ def _any_in_box(start, lo, cell, dims, xmin, xmax):
 
 @njit(**SERIAL)
 def _bounds(x):
-    """Per-axis minimum and maximum of the points (N,3), N >= 1. Serial: a parallel loop
-    compiled in 1.7 s against 0.3 s (a fresh install's start-up), for a pass that takes
-    microseconds a step."""
+    """Per-axis minimum and maximum of the points (N,3), N >= 1. Serial: as a parallel loop it
+    compiled in 1.7-2.0 s against 0.5 s (a fresh install's start-up), for a pass made once per
+    rebuild of the lists."""
     lo0 = x[0, 0]
     lo1 = x[0, 1]
     lo2 = x[0, 2]
