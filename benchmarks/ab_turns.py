@@ -20,6 +20,7 @@ import os
 import subprocess
 import sys
 import time
+from statistics import median
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
@@ -29,16 +30,9 @@ sys.path.insert(0, str(HERE))
 def _child(scene: str, warmup: int) -> int:
     """Run ``scene`` and answer each line "N" on stdin with one JSON line: the wall time per
     step [s] of the next N steps and their phases [s per step]."""
-    import numba
-
     import compare_splishsplash as C
-    from rheosph import Simulation, load_scene
 
-    spec = C.SCENES[scene]
-    overrides = list(spec["overrides"]) + [
-        "time.mode=fixed", f"time.dt={spec['dt']!r}", "time.end=1000", "pressure.eta=0.001",
-        "pressure.min_iterations=2", "pressure.divergence_min_iterations=1"]
-    sim = Simulation(load_scene(spec["rheosph"], overrides=overrides), threads=numba.config.NUMBA_NUM_THREADS)
+    sim = C.timing_simulation(C.SCENES[scene])
     for _ in range(warmup):
         sim.step()
     print(json.dumps({"ready": True}), flush=True)
@@ -54,12 +48,6 @@ def _child(scene: str, warmup: int) -> int:
                 phases[k] = phases.get(k, 0.0) + v / n
         print(json.dumps({"wall": wall, "phases": phases}), flush=True)
     return 0
-
-
-def _median(values):
-    s = sorted(values)
-    k = len(s) // 2
-    return s[k] if len(s) % 2 else 0.5 * (s[k - 1] + s[k])
 
 
 def main(argv=None) -> int:
@@ -104,9 +92,9 @@ def main(argv=None) -> int:
             p.wait()
     base = [r["wall"] for r in turns[0]]
     for src, rs in zip(args.sources, turns):
-        ratio = _median([r["wall"] / b for r, b in zip(rs, base)])
-        phases = " ".join(f"{k} {1e3 * _median([r['phases'][k] for r in rs]):.2f}" for k in rs[0]["phases"])
-        print(f"{src}: {1e3 * _median([r['wall'] for r in rs]):.2f} ms/step (median of {len(rs)} turns), "
+        ratio = median([r["wall"] / b for r, b in zip(rs, base)])
+        phases = " ".join(f"{k} {1e3 * median([r['phases'][k] for r in rs]):.2f}" for k in rs[0]["phases"])
+        print(f"{src}: {1e3 * median([r['wall'] for r in rs]):.2f} ms/step (median of {len(rs)} turns), "
               f"ratio to the first {ratio:.3f}; phases [ms/step] {phases}")
     return 0
 

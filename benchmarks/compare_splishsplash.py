@@ -162,10 +162,12 @@ def _final_rheosph(sim) -> dict:
 
 # ----------------------------------------------------------------------------- rheosph child
 
-def rheosph_child(spec: dict, until: float, eta: float, viscosity_tolerance, div_min: int) -> dict:
-    """Run one rheosph simulation in this process; return its measurements."""
+def timing_simulation(spec: dict, until: float = 1000.0, eta: float = 1e-3, viscosity_tolerance=None,
+                      div_min: int = 1):
+    """The rheosph ``Simulation`` of comparison scene ``spec`` as the timings run it: fixed dt,
+    density tolerance ``eta``, at least 2 density and ``div_min`` divergence iterations, to
+    ``until`` [s], on every thread of the pool (also ``ab_turns.py``, ``profile_kernels.py``)."""
     import numba
-    import numpy as np
 
     from rheosph import Simulation, load_scene
 
@@ -174,10 +176,18 @@ def rheosph_child(spec: dict, until: float, eta: float, viscosity_tolerance, div
         "pressure.min_iterations=2", f"pressure.divergence_min_iterations={div_min}"]
     if viscosity_tolerance is not None:
         overrides.append(f"viscosity.tolerance={viscosity_tolerance!r}")
-    scene = load_scene(spec["rheosph"], overrides=overrides)
     # every thread of the pool, fixed, as each SPlisHSPlasH configuration is: the count that
     # threads = "auto" settles on when the machine is idle, without its trial steps
-    sim = Simulation(scene, threads=numba.config.NUMBA_NUM_THREADS)
+    return Simulation(load_scene(spec["rheosph"], overrides=overrides), threads=numba.config.NUMBA_NUM_THREADS)
+
+
+def rheosph_child(spec: dict, until: float, eta: float, viscosity_tolerance, div_min: int) -> dict:
+    """Run one rheosph simulation in this process; return its measurements."""
+    import numba
+    import numpy as np
+
+    sim = timing_simulation(spec, until, eta, viscosity_tolerance, div_min)
+    scene = sim.scene
     t0 = time.perf_counter()
     sim.step()
     t1 = time.perf_counter()

@@ -47,14 +47,9 @@ def main(argv=None) -> int:
     from numba.core.registry import CPUDispatcher
 
     import rheosph
-    from rheosph import Simulation, load_scene
 
-    spec = C.SCENES[args.scene]
-    overrides = list(spec["overrides"]) + [
-        "time.mode=fixed", f"time.dt={spec['dt']!r}", "time.end=1000", "pressure.eta=0.001",
-        "pressure.min_iterations=2", "pressure.divergence_min_iterations=1"]
     # every thread of the pool, fixed: the tuner's trials (threads = "auto") would mix counts
-    sim = Simulation(load_scene(spec["rheosph"], overrides=overrides), threads=numba.config.NUMBA_NUM_THREADS)
+    sim = C.timing_simulation(C.SCENES[args.scene])
     for _ in range(args.warmup):
         sim.step()
     acc, cnt = collections.defaultdict(float), collections.Counter()
