@@ -85,6 +85,17 @@ def test_steady_channel_flow_matches_reference(name):
     assert all(st.viscosity_iterations > 0 for st in sim.stats)
 
 
+def test_builtin_channel_scene_is_the_carreau_yasuda_channel_checked_above():
+    """``load_scene("channel")`` (the built-in scene, and the kernel list of the periodic
+    implicit profile, ``rheosph.warmup``) is the 10-layer Carreau-Yasuda channel of
+    ``test_steady_channel_flow_matches_reference``, but for its name and output."""
+    rheology, g, end = CASES["carreau_yasuda"]
+    builtin, ref = load_scene("channel").model_dump(), channel(10, rheology, g, end).model_dump()
+    for key in ref:
+        if key not in ("name", "output"):
+            assert builtin[key] == ref[key], key
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("name", ["power_law", "carreau_yasuda"])
 def test_shear_thinning_channel_converges_to_one_percent(name):

@@ -43,7 +43,7 @@ from .threads import usable_cores
 
 SIGNATURES = Path(__file__).with_name("signatures.json")
 #: the scene each profile is recorded on (``load_scene`` names) and the steps it takes
-PROFILES = {"explicit": "default", "implicit": "paper/water-column-implicit"}
+PROFILES = {"explicit": "default", "implicit": "paper/water-column-implicit", "implicit-periodic": "channel"}
 RECORD_STEPS = 3
 ENV_SWITCH = "RHEOSPH_COMPILE_WORKER"
 
@@ -235,12 +235,18 @@ _prepared = set()  # the profiles this process has made sure of (``compile_elsew
 
 def profile_for(scene) -> str:
     """The profile whose kernels ``scene`` compiles: ``"implicit"`` when its viscosity is
-    solved implicitly, ``"explicit"`` otherwise."""
+    solved implicitly, ``"implicit-periodic"`` when it is and an axis of the domain is
+    periodic (the pair kernels are compiled for the periodic minimum image there, the
+    channels and Couette cells of validation and of ``rheosph.rheometer``), ``"explicit"``
+    otherwise."""
     from .viscosity import solves_implicitly
 
     implicit = solves_implicitly(scene.viscosity, scene.material, float(scene.particles.h),
                                  scene.time.largest_step, scene.solver == "implicit")
-    return "implicit" if implicit else "explicit"
+    if not implicit:
+        return "explicit"
+    periodic = scene.domain is not None and any(scene.domain.periodic)
+    return "implicit-periodic" if periodic else "implicit"
 
 
 def is_cold(profile: str, path: Path = SIGNATURES) -> bool:
