@@ -194,3 +194,16 @@ def test_choosing_the_profile_compiles_nothing(tmp_path):
         print(repr(names))
     """, env=dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path), RHEOSPH_COMPILE_WORKER="0"))
     assert out == "[]"
+
+
+def test_a_periodic_implicit_scene_takes_the_periodic_list():
+    """The pair kernels of a periodic domain are other compiles than those of an open one:
+    an implicit scene with a periodic axis takes the ``implicit-periodic`` list (recorded on
+    the built-in ``channel``), an open one the implicit column's, an explicit one the explicit list."""
+    from rheosph import load_scene
+
+    assert warmup.profile_for(load_scene("channel")) == "implicit-periodic"
+    assert warmup.profile_for(load_scene("paper/water-column-implicit")) == "implicit"
+    assert warmup.profile_for(load_scene("default")) == "explicit"
+    assert warmup.profile_for(load_scene("channel", overrides=["viscosity.method=explicit"])) == "explicit"
+
