@@ -110,6 +110,13 @@ def test_ring_packed_gap_and_cylinder_walls():
     sim._stepper.discretise(sim.particles)
     rho = sim.particles.rho / sim.rho0
     assert rho.min() > 0.99 and rho.max() < 1.01
+    # the mass is refitted so that the median particle starts at rho0: a full, closed gap
+    # cannot shed the rings' small excess, and the density solve then never converged
+    assert abs(np.median(rho) - 1.0) < 1e-12
+    assert abs(sim.mass / (sim.rho0 * s**3) - 1.0) < 0.02
+    for _ in range(3):
+        st = sim.step()
+        assert st.pressure_converged and st.pressure_iterations < 25  # the cap is 100
 
 
 def test_cylinder_wall_must_be_upright():
@@ -262,7 +269,8 @@ def test_circular_couette_of_a_shear_thinning_fluid(tmp_path, fluid):
     (grad v)^T part of the stress matters (the Morris form's own continuum limit misses the
     torque balance by 6.3 %, benchmarks/circular_couette.py); the Table 3 fluid is near mu_inf
     at this rate (0.205-0.229 across the gap; the Morris limit misses by 0.37 %). Measured here:
-    0.51 % and 1.72 % (the benchmark, dt = 0.5 ms to 0.2 s: 0.62 and 1.74 %, at 20 layers 0.46
+    0.58 % and 1.71 %, 0.51 % and 1.72 % before the mass of ring-packed fluid was refitted to rho0
+    (``Simulation``; the benchmark before it, dt = 0.5 ms to 0.2 s: 0.62 and 1.74 %, at 20 layers 0.46
     and 0.78 %); with the cubic lattice cut to the gap and sampled tube meshes the Table 3 fluid
     was 4.7 % off."""
     assert _circular_couette_error(tmp_path, fluid, "stress") < 0.02

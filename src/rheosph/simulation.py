@@ -72,6 +72,36 @@ class Simulation:
         self.domain = (np.asarray(init.domain_min, float), np.asarray(init.domain_max, float), periodic)
         search = NeighborSearch.for_domain(*self.domain, init.boundary_x, self.h, kid,
                                            float(scene.neighbors.skin) * self.h)
+        self.particles = ParticleState(init.fluid_x, init.fluid_v, self.rho0)
+        mu0 = viscosity.zero_shear_viscosity(mat)
+        self.particles.mu[:] = mu0
+        self._assemble(scene, init, search, kid, periodic, projection)
+        if any(getattr(f, "packing", "lattice") == "rings" for f in scene.fluid):
+            # rings hold a little more or less than one particle per spacing^3 (the paper's
+            # Couette cell of the rheometer: 0.11 % more), which a full, closed container
+            # cannot shed: the density solve then stopped at its iteration cap every step
+            # (measured: 100 iterations, mean compression 1.8 eta). The mass is refitted so
+            # that the median particle starts at rho0, as the lattice mass does on the lattice
+            self._stepper.discretise(self.particles)
+            self.mass *= self.rho0 / float(np.median(self.particles.rho))
+            self.particles = ParticleState(init.fluid_x, init.fluid_v, self.rho0)
+            self.particles.mu[:] = mu0
+            self._assemble(scene, init, search, kid, periodic, projection)
+
+        self._control = StepControl(tc, self.spacing, self.rho0, self._accel, periodic,
+                                    self._stepper.viscosity.time_step_limit(self.h, self.rho0, mu0))
+        self._dt = self._control.first(self.particles.x)
+        self.time = 0.0
+        self.step_count = 0
+        self.stats = []
+        self._unconverged = [0, 0]  # steps in a row whose density / viscosity solve stopped unconverged
+        # the walls are rebuilt from the scene on a resume; this digest tells if they came out different
+        self._boundary_digest = hashlib.sha256(np.ascontiguousarray(self.boundary.x).tobytes()).digest()
+
+    def _assemble(self, scene, init, search, kid, periodic, projection):
+        """The wall particles, the solvers and the stepper for the particle mass ``self.mass``
+        [kg] (the lattice walls' volume is m / rho0), attached to ``self.particles``."""
+        pc, mat, tc = scene.particles, scene.material, scene.time
         bb, period = search.boundary_self(), search.grid_exact.period
         # box and cylinder walls continue the fluid's lattice or rings: the lattice volume m / rho0
         lattice_walls = [k for k, b in enumerate(scene.boundary) if b.type in ("box", "cylinder")]
@@ -83,10 +113,6 @@ class Simulation:
                 self.boundary.v[mine] = obj.surface_velocity(search.xb[mine])
                 self.boundary.omega[mine] = obj.angular_velocity_vector()
         rho_wall = wall_rest_density(search.xb, bb, self.h, kid, period, self.boundary.psi)
-
-        self.particles = ParticleState(init.fluid_x, init.fluid_v, self.rho0)
-        mu0 = viscosity.zero_shear_viscosity(mat)
-        self.particles.mu[:] = mu0
 
         if projection:
             pressure = PressureProjection.from_config(
@@ -100,21 +126,11 @@ class Simulation:
             [(b.min, b.max, b.n_layers(pc.smoothing_ratio) * self.spacing, b.face_flags())
              for b in scene.boundary if b.type == "box"],
             margin=0.25 * self.spacing, periodic=periodic)
-        accel = np.asarray(scene.forces.gravity, float) + np.asarray(scene.forces.body_acceleration, float)
-        settings = StepSettings(self.h, self.mass, self.rho0, kid, accel, self.domain, scene.neighbors.sort_every,
-                                scene.pressure.max_density_error)
+        self._accel = np.asarray(scene.forces.gravity, float) + np.asarray(scene.forces.body_acceleration, float)
+        settings = StepSettings(self.h, self.mass, self.rho0, kid, self._accel, self.domain,
+                                scene.neighbors.sort_every, scene.pressure.max_density_error)
         self._stepper = Stepper(search, self.boundary, pressure, visc, settings, confine)
         self._stepper.attach(self.particles)
-
-        self._control = StepControl(tc, self.spacing, self.rho0, accel, periodic,
-                                    visc.time_step_limit(self.h, self.rho0, mu0))
-        self._dt = self._control.first(self.particles.x)
-        self.time = 0.0
-        self.step_count = 0
-        self.stats = []
-        self._unconverged = [0, 0]  # steps in a row whose density / viscosity solve stopped unconverged
-        # the walls are rebuilt from the scene on a resume; this digest tells if they came out different
-        self._boundary_digest = hashlib.sha256(np.ascontiguousarray(self.boundary.x).tobytes()).digest()
 
     @property
     def dt(self) -> float:
