@@ -77,8 +77,8 @@ class Simulation:
         self.particles.mu[:] = mu0
         self._assemble(scene, init, search, kid, periodic, projection)
         if any(getattr(f, "packing", "lattice") == "rings" for f in scene.fluid):
-            # rings hold a little more or less than one particle per spacing^3 (the paper's
-            # Couette cell of the rheometer: 0.11 % more), which a full, closed container
+            # rings hold a little more or less than one particle per spacing^3 (the
+            # rheometer's Couette cell: 0.11 % more), which a full, closed container
             # cannot shed: the density solve then stopped at its iteration cap every step
             # (measured: 100 iterations, mean compression 1.8 eta). The mass is refitted so
             # that the median particle starts at rho0, as the lattice mass does on the lattice
