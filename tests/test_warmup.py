@@ -33,20 +33,20 @@ def test_every_shipped_type_decodes_and_encodes_back():
         assert seconds >= 0.0
 
 
-def test_the_compiling_processes_share_the_list_by_its_recorded_seconds():
-    """Each entry in exactly one share, in list order; the shipped lists split within the
-    longest kernel's seconds of even; entries without seconds count one each."""
+def test_the_compiling_processes_take_the_longest_kernels_first():
+    """Every entry once, by recorded seconds from the longest, list order among equals;
+    entries without seconds count one each."""
     for profile in warmup.PROFILES:
         entries = warmup.load_list(profile)
-        for n in (1, 2, 3, 4):
-            shares = [warmup.share(entries, k, n) for k in range(n)]
-            assert sorted(json.dumps(e) for s in shares for e in s) == sorted(json.dumps(e) for e in entries)
-            for s in shares:
-                assert [entries.index(e) for e in s] == sorted(entries.index(e) for e in s)
-            loads = [sum(e[3] for e in s) for s in shares]
-            assert max(loads) - min(loads) <= max(e[3] for e in entries) + 1e-9, (profile, n, loads)
-    bare = [["m", f"k{i}", []] for i in range(5)]
-    assert [len(warmup.share(bare, k, 2)) for k in range(2)] == [3, 2]
+        order = warmup.longest_first(entries)
+        assert sorted(json.dumps(e) for e in order) == sorted(json.dumps(e) for e in entries)
+        seconds = [e[3] for e in order]
+        assert seconds == sorted(seconds, reverse=True), profile
+        for a, b in zip(order, order[1:]):
+            if a[3] == b[3]:
+                assert entries.index(a) < entries.index(b)
+    mixed = [["m", "a", [], 0.5], ["m", "b", []], ["m", "c", [], 2.0], ["m", "d", []]]
+    assert [e[1] for e in warmup.longest_first(mixed)] == ["c", "b", "d", "a"]
 
 
 def test_unknown_argument_types_are_refused():
@@ -92,29 +92,49 @@ def test_the_shipped_list_is_what_the_scene_compiles(profile):
     assert parallel <= listed, sorted(parallel - listed)
 
 
-def test_a_compile_in_another_process_is_loaded_from_the_cache_by_the_next(tmp_path):
+def test_a_compile_in_another_process_is_loaded_from_the_cache_by_the_next(tmp_path, monkeypatch):
+    """Two compiling processes share a list of three kernels (and one that does not resolve):
+    every entry is reported done, and a later process finds the three in Numba's cache."""
     (tmp_path / "warm_probe.py").write_text(textwrap.dedent("""
         from numba import njit
 
         @njit(cache=True)
         def total(a):
             return a.sum() * 2.0
+
+        @njit(cache=True)
+        def first(a):
+            return a[0] + 1.0
+
+        @njit(cache=True)
+        def last(a):
+            return a[-1] - 1.0
     """))
     arg = warmup.encode(__import__("numba").typeof(__import__("numpy").ones(3)))
-    listing = tmp_path / "signatures.json"
-    listing.write_text(json.dumps({"kernels": {"probe": [["warm_probe", "total", [arg]]]}}))
-    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"), PYTHONPATH=str(tmp_path))
-    r = subprocess.run([sys.executable, "-m", "rheosph.warmup", "_share", "0", "1", "probe", str(listing)], env=dict(
-        env, PYTHONPATH=SRC + os.pathsep + str(tmp_path)), capture_output=True, text=True, timeout=120)
-    assert r.returncode == 0, r.stderr
+    entries = [["warm_probe", name, [arg], sec] for name, sec in (("total", 0.2), ("first", 0.1), ("last", 0.3))]
+    entries.append(["warm_probe", "gone", [arg], 0.4])
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path / "cache"))
+    monkeypatch.setenv("PYTHONPATH", SRC + os.pathsep + str(tmp_path))
+    calls = []
+    assert warmup.compile_in_processes(entries, 2, progress=lambda done, total: calls.append((done, total))) == 4
+    assert calls == [(1, 4), (2, 4), (3, 4), (4, 4)]
     out = _run("""
         import numpy as np, warm_probe
         from rheosph import warmup
-        entry = ["warm_probe", "total", [warmup.encode(__import__("numba").typeof(np.ones(3)))]]
-        cached = warmup.is_cached(entry)
-        print(warm_probe.total(np.ones(3)), sum(warm_probe.total.stats.cache_hits.values()), cached)
-    """, env=env)
+        arg = warmup.encode(__import__("numba").typeof(np.ones(3)))
+        cached = [warmup.is_cached(["warm_probe", n, [arg]]) for n in ("total", "first", "last")]
+        print(warm_probe.total(np.ones(3)), sum(warm_probe.total.stats.cache_hits.values()), all(cached))
+    """, env=dict(os.environ))
     assert out == "6.0 1 True"
+
+
+def test_a_compiling_process_that_dies_leaves_its_entries_to_the_run(monkeypatch):
+    """A process that exits at once (here: one that never reads its entries) ends the wait
+    with nothing reported done, rather than hanging it."""
+    monkeypatch.setattr(warmup, "_spawn", lambda: subprocess.Popen(
+        [sys.executable, "-c", "pass"], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True, bufsize=1))
+    entries = [["m", f"k{i}", [], 1.0] for i in range(5)]
+    assert warmup.compile_in_processes(entries, 2) == 0
 
 
 def test_no_other_process_when_switched_off_or_warm(monkeypatch):

@@ -11,9 +11,9 @@ core:
   run first calls them. ``python -m rheosph.warmup record`` writes it anew (each profile is
   recorded in a fresh process with an empty cache);
 * :func:`compile_elsewhere` (called by ``Simulation`` when the cache is cold) has one process
-  per core compile the profile's list, each a share of about equal recorded compile time
-  (:func:`share`), and waits for them; the run
-  then loads the kernels from the cache, as every later run does. A kernel compiled in the
+  per core compile the profile's list, handing each the next entry (the longest recorded
+  first) as soon as it is done with the last (:func:`compile_in_processes`), and waits for
+  them; the run then loads the kernels from the cache, as every later run does. A kernel compiled in the
   process that runs it gave other last bits than the same kernel loaded from the cache
   (docs/performance.md, "The cache after a change of the sources"): compiled in the run
   itself, a fresh install's first run differed from its reruns;
@@ -34,6 +34,7 @@ import json
 import os
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -95,7 +96,7 @@ def decode(obj):
 def _record_here(scene_name: str, steps: int) -> list:
     """The top-level compiles of a scene's set-up and first ``steps`` steps in this process,
     in order: ``[module, qualname, [encoded argument types], seconds]`` each (the compile's
-    wall time here, by which ``share`` balances the compiling processes)."""
+    wall time here, by which ``compile_in_processes`` orders the list, longest first)."""
     from numba.core import event
 
     order = []
@@ -179,20 +180,12 @@ def _resolve(entry):
     return (obj, sig) if hasattr(obj, "compile") and hasattr(obj, "py_func") else None
 
 
-def share(entries, k: int, n: int) -> list:
-    """The entries that compiling process k of n takes, in list order: the list split into n
-    parts of about equal compile time (each entry's recorded seconds, 1 where the list has
-    none; the longest first, each to the part with the least so far). Every process computes
-    the same split. Taking every n-th entry instead left one of two processes 26 s of the
-    default scene's 41 s (a kernel added near the top of the list shifted the rest)."""
+def longest_first(entries) -> list:
+    """The entries in the order the compiling processes take them: by recorded seconds, the
+    longest first (1 s where the list has none; list order among equals), so that the last
+    ones to start are short and the processes end close together."""
     seconds = [e[3] if len(e) > 3 else 1.0 for e in entries]
-    loads = [0.0] * n
-    part = [0] * len(entries)
-    for i in sorted(range(len(entries)), key=lambda i: (-seconds[i], i)):
-        j = min(range(n), key=lambda q: (loads[q], q))
-        part[i] = j
-        loads[j] += seconds[i]
-    return [e for i, e in enumerate(entries) if part[i] == k]
+    return [entries[i] for i in sorted(range(len(entries)), key=lambda i: (-seconds[i], i))]
 
 
 def compile_entries(entries, progress=None) -> int:
@@ -260,8 +253,8 @@ def is_cold(profile: str, path: Path = SIGNATURES) -> bool:
 
 def compile_elsewhere(profile: str, path: Path = SIGNATURES) -> int:
     """When Numba's cache lacks ``profile``'s kernels (``is_cold``, asked once per profile and
-    process; ``path``: the list file), compile them in ``usable_cores()`` other processes, each
-    its ``share`` of the list, and wait for them: this process then loads them from the
+    process; ``path``: the list file), compile them in ``usable_cores()`` other processes
+    (``compile_in_processes``) and wait for them: this process then loads them from the
     cache. Nothing happens when the cache is warm, a second time for a profile, or with
     ``RHEOSPH_COMPILE_WORKER=0`` (the run then compiles what it calls). Returns the number of
     processes that ran."""
@@ -271,22 +264,78 @@ def compile_elsewhere(profile: str, path: Path = SIGNATURES) -> int:
     if not is_cold(profile, path):
         return 0
     n = usable_cores()
-    procs = [_spawn("_share", str(k), str(n), profile, str(path)) for k in range(n)]
+    compile_in_processes(load_list(profile, path), n)
+    return n
+
+
+def compile_in_processes(entries, n: int, progress=None) -> int:
+    """Compile ``entries`` in ``n`` other processes and wait for them: each process is handed
+    one entry at a time, the next of ``longest_first``, as soon as it reports the last one
+    done, so a process that drew long kernels takes fewer. (A fixed split by the recorded
+    seconds left one of two processes 29.2 s and the other 23.9 s of the implicit column's
+    list on an AMD EPYC of family 26: a kernel's recorded seconds include the device
+    functions it compiled first, which another process compiles again.) An entry whose
+    process dies is left to the run. ``progress(done, total)`` is called after each entry.
+    Returns the number of entries reported done."""
+    pending = iter(longest_first(list(entries)))
+    lock = threading.Lock()
+    done = [0]
+    total = len(entries)
+
+    def feed(proc):
+        try:
+            while True:
+                with lock:
+                    entry = next(pending, None)
+                if entry is None:
+                    break
+                proc.stdin.write(json.dumps(entry) + "\n")
+                proc.stdin.flush()
+                if not proc.stdout.readline():  # the process is gone
+                    break
+                with lock:
+                    done[0] += 1
+                    if progress is not None:
+                        progress(done[0], total)
+        except OSError:  # its pipe broke: the process is gone
+            pass
+        finally:
+            try:
+                proc.stdin.close()
+            except OSError:
+                pass
+
+    procs = [_spawn() for _ in range(max(1, int(n)))]
+    feeders = [threading.Thread(target=feed, args=(p,), daemon=True) for p in procs]
     try:
+        for t in feeders:
+            t.start()
+        for t in feeders:
+            t.join()
         for p in procs:
             p.wait()
     finally:  # interrupted (Ctrl-C): no compiler left behind; Numba writes each file under a temporary name first
         for p in procs:
             if p.poll() is None:
                 p.terminate()
-    return n
+    return done[0]
 
 
-def _spawn(*args):
-    """``python -m rheosph.warmup ARGS`` in the background, silent, starting no worker itself."""
-    return subprocess.Popen([sys.executable, "-m", "rheosph.warmup", *args], stdin=subprocess.DEVNULL,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+def _spawn():
+    """``python -m rheosph.warmup _serve`` in the background, reading entries on its stdin,
+    starting no worker itself."""
+    return subprocess.Popen([sys.executable, "-m", "rheosph.warmup", "_serve"], stdin=subprocess.PIPE,
+                            stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True, bufsize=1,
                             env=dict(os.environ, **{ENV_SWITCH: "0"}))
+
+
+def _serve(lines, out) -> None:
+    """A compiling process: for each JSON entry in ``lines``, compile it (``compile_entries``)
+    and write a line to ``out``."""
+    for line in lines:
+        compile_entries([json.loads(line)])
+        out.write("done\n")
+        out.flush()
 
 
 def _all_entries() -> list:
@@ -302,16 +351,11 @@ def _all_entries() -> list:
 
 
 def compile_everything(processes: int, progress=None) -> int:
-    """``rheosph warmup``: every profile's kernels, split over ``processes`` processes (this
-    one and ``processes - 1`` others, each taking its ``share``). Returns the number of
+    """``rheosph warmup``: every profile's kernels, compiled in ``processes`` other processes
+    (``compile_in_processes``; ``progress(done, total)`` after each). Returns the number of
     entries."""
     entries = _all_entries()
-    others = [_spawn("_share", str(k), str(processes)) for k in range(1, processes)]
-    try:
-        compile_entries(share(entries, 0, processes), progress)
-    finally:
-        for p in others:
-            p.wait()
+    compile_in_processes(entries, processes, progress)
     return len(entries)
 
 
@@ -322,13 +366,8 @@ def _main(argv) -> int:
         print(", ".join(f"{k}: {len(v)} kernels" for k, v in lists.items()), f"-> {SIGNATURES}")
     elif cmd == "_record":
         print(json.dumps(_record_here(argv[1], RECORD_STEPS)))
-    elif cmd == "_share":  # K N [PROFILE [SIGNATURES FILE]]: share K of N
-        k, n = int(argv[1]), int(argv[2])
-        if len(argv) > 3:
-            entries = load_list(argv[3], Path(argv[4]) if len(argv) > 4 else SIGNATURES)
-        else:
-            entries = _all_entries()
-        compile_entries(share(entries, k, n))
+    elif cmd == "_serve":  # entries on stdin, one JSON line each (``compile_in_processes``)
+        _serve(sys.stdin, sys.stdout)
     else:
         print(f"unknown command {cmd!r}: record", file=sys.stderr)
         return 2
