@@ -13,10 +13,10 @@ core:
 * :func:`compile_elsewhere` (called by ``Simulation`` when the cache is cold) has one process
   per core compile the profile's list, handing each the next entry (the longest recorded
   first) as soon as it is done with the last (:func:`compile_in_processes`), and waits for
-  them; the run then loads the kernels from the cache, as every later run does. A kernel compiled in the
-  process that runs it gave other last bits than the same kernel loaded from the cache
-  (docs/performance.md, "The cache after a change of the sources"): compiled in the run
-  itself, a fresh install's first run differed from its reruns;
+  them; the run then loads the kernels from the cache, as every later run does. A kernel
+  compiled in the process that runs it gave other last bits than the same kernel loaded
+  from the cache (docs/performance.md, "The cache after a change of the sources"):
+  compiled in the run itself, a fresh install's first run differed from its reruns;
 * ``rheosph warmup`` compiles every profile on every core, before any run.
 
 A list that no longer matches the code costs time, not correctness: an entry whose
@@ -277,12 +277,13 @@ def compile_in_processes(entries, n: int, progress=None) -> int:
     functions it compiled first, which another process compiles again.) An entry whose
     process dies is left to the run. ``progress(done, total)`` is called after each entry.
     Returns the number of entries reported done."""
-    pending = iter(longest_first(list(entries)))
+    entries = longest_first(list(entries))
+    pending = iter(entries)
     lock = threading.Lock()
-    done = [0]
-    total = len(entries)
+    done = 0
 
     def feed(proc):
+        nonlocal done
         try:
             while True:
                 with lock:
@@ -294,9 +295,9 @@ def compile_in_processes(entries, n: int, progress=None) -> int:
                 if not proc.stdout.readline():  # the process is gone
                     break
                 with lock:
-                    done[0] += 1
+                    done += 1
                     if progress is not None:
-                        progress(done[0], total)
+                        progress(done, len(entries))
         except OSError:  # its pipe broke: the process is gone
             pass
         finally:
@@ -318,7 +319,7 @@ def compile_in_processes(entries, n: int, progress=None) -> int:
         for p in procs:
             if p.poll() is None:
                 p.terminate()
-    return done[0]
+    return done
 
 
 def _spawn():
