@@ -34,8 +34,8 @@ idx = np.array([j for i in range(n) for j in range(n) if j != i], dtype=np.int32
 f = np.ones(idx.shape[0], dtype=np.float32)
 none64, none32, nonef = np.zeros(n + 1, dtype=np.int64), np.zeros(0, dtype=np.int32), np.zeros(0, dtype=np.float32)
 out = np.zeros(n)
-divergence_all(x, v, np.zeros((0, 3)), start, idx, f, none64, none32, nonef, np.zeros(1, dtype=np.int64), none32,
-               nonef, 1.0, np.zeros(0), np.zeros(3), out, np.zeros(0))
+divergence_all(x, v, np.zeros((0, 3)), start, idx, f, np.zeros((3, 0), dtype=np.float32), none64, none32, nonef,
+               np.zeros(1, dtype=np.int64), none32, nonef, 1.0, np.zeros(0), np.zeros(3), out, np.zeros(0))
 print(json.dumps({"value": float(out[0]), "hits": sum(divergence_all.stats.cache_hits.values())}))
 """
 

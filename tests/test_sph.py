@@ -14,7 +14,11 @@ Wf, dWf = KERNELS["cubic_spline"]  # Python-callable, for the references
 W = dW = kernel_id("cubic_spline")  # what the operators take
 
 
-def make(x, xb=None, h=0.1, m=1.0, psi=None, periodic=(False, False, False), lo=None, hi=None):
+def make(x, xb=None, h=0.1, m=1.0, psi=None, periodic=(False, False, False), lo=None, hi=None, gradients=False):
+    """The discretisation of fluid ``x`` and walls ``xb``; ``gradients``: with the fluid pairs'
+    kernel gradients stored (``within_support``, as the step stores them)."""
+    from rheosph.sph import within_support
+
     xb = np.zeros((0, 3)) if xb is None else xb
     allx = np.concatenate([x, xb]) if len(xb) else x
     lo = allx.min(0) - h if lo is None else lo
@@ -24,7 +28,10 @@ def make(x, xb=None, h=0.1, m=1.0, psi=None, periodic=(False, False, False), lo=
     fb = query(x, xb, bin_points(xb, grid), grid, h)
     bf = query(xb, x, bin_points(x, grid), grid, h)
     psi = np.ones(len(xb)) if psi is None else psi
-    return Discretisation.build(x, xb, ff, fb, bf, m, psi, psi / 1000.0, h, W, grid.period)
+    g = within_support(x, ff.start, ff.idx, m, h, W, dW, grid.period, exact=True,
+                       gradient_pairs=ff.idx.size if gradients else 0)[5]
+    assert g.shape == ((3, ff.idx.size) if gradients else (3, 0))
+    return Discretisation.build(x, xb, ff, fb, bf, m, psi, psi / 1000.0, h, W, grid.period, ff_g=g)
 
 
 def test_density_matches_pairwise_sum_with_boundary():
@@ -56,20 +63,23 @@ def test_density_matches_pairwise_sum_with_boundary():
         assert alpha[i] == pytest.approx(rho[i] / ((g + gb) @ (g + gb) + sq), rel=1e-10)
 
 
-def test_pressure_forces_conserve_linear_and_angular_momentum():
+@pytest.mark.parametrize("gradients", [False, True])
+def test_pressure_forces_conserve_linear_and_angular_momentum(gradients):
     rng = np.random.default_rng(1)
     x = rng.uniform(0, 0.6, (800, 3))
-    d = make(x, h=0.1, m=0.7)
+    d = make(x, h=0.1, m=0.7, gradients=gradients)
     rho = rng.uniform(900, 1100, 800)
     kappa = rng.uniform(0, 50, 800)
     a = np.zeros((800, 3))
-    pressure_accel_walls(d.x, kappa / rho, np.zeros(0), d.xb, *d.fluid_factor_lists, d.m, d.psi_b, d.period, a)
+    pressure_accel_walls(d.x, kappa / rho, np.zeros(0), d.xb, *d.pressure_fluid_lists, d.m, d.psi_b, d.period, a)
     F = d.m * a
     scale = np.abs(F).max()
     assert scale > 0
-    np.testing.assert_allclose(F.sum(axis=0), 0.0, atol=1e-12 * scale * 800)
+    np.testing.assert_allclose(F.sum(axis=0), 0.0, atol=1e-12 * scale * 800)  # g_ji = -g_ij exactly
     torque = np.cross(x, F).sum(axis=0)  # forces along x_ij: no torque
-    np.testing.assert_allclose(torque, 0.0, atol=1e-12 * scale * 800)
+    # the stored gradients' three components are each rounded to float32 (6e-8 relative): a
+    # pair force is along x_ij to that rounding (measured here: a torque of 9e-12 scale * 800)
+    np.testing.assert_allclose(torque, 0.0, atol=(1e-9 if gradients else 1e-12) * scale * 800)
 
 
 def test_strain_rate_of_linear_field_on_lattice_interior():
@@ -137,20 +147,22 @@ def test_divergence_of_uniform_translation_is_zero():
     np.testing.assert_allclose(out, 0.0, atol=1e-9)
 
 
-def _walled_cloud(seed):
+def _walled_cloud(seed, gradients=False):
     rng = np.random.default_rng(seed)
     x = rng.uniform(0, 0.5, (400, 3))
     g = (np.arange(12) + 0.5) / 24
     X, Y = np.meshgrid(g, g, indexing="ij")
     xb = np.stack([X.ravel(), Y.ravel(), np.full(X.size, -0.02)], 1)
     psi = rng.uniform(0.5, 1.5, len(xb))
-    return rng, make(x, xb, h=0.1, m=0.9, psi=psi)
+    return rng, make(x, xb, h=0.1, m=0.9, psi=psi, gradients=gradients)
 
 
-def test_pressure_update_is_the_transpose_of_the_density_prediction():
+@pytest.mark.parametrize("gradients", [False, True])
+def test_pressure_update_is_the_transpose_of_the_density_prediction(gradients):
     """<D v, pi> = <v, D^T pi> with a(pi) = -D^T pi, fluid and wall rows: the projection is
-    symmetric (the walls do not feed energy into the fluid)."""
-    rng, d = _walled_cloud(5)
+    symmetric (the walls do not feed energy into the fluid), from the pair factors and from
+    the stored gradients."""
+    rng, d = _walled_cloud(5, gradients)
     nf, nb = d.n, d.xb.shape[0]
     for _ in range(3):
         v = rng.normal(size=(nf, 3))
@@ -158,10 +170,32 @@ def test_pressure_update_is_the_transpose_of_the_density_prediction():
         df, db = np.zeros(nf), np.zeros(nb)
         divergence_all(d.x, v, d.xb, *d.pressure_lists, d.m, d.psi_b, d.period, df, db)
         a = np.zeros((nf, 3))
-        pressure_accel_walls(d.x, pf, pb, d.xb, *d.fluid_factor_lists, d.m, d.psi_b, d.period, a)
+        pressure_accel_walls(d.x, pf, pb, d.xb, *d.pressure_fluid_lists, d.m, d.psi_b, d.period, a)
         lhs = df @ pf + db @ pb
         assert np.abs(db).max() > 0  # the walls take part
         assert lhs == pytest.approx(-np.sum(v * a), rel=1e-10)
+
+
+def test_stored_gradients_are_the_factor_times_the_offset_and_give_the_same_sweeps():
+    """The fluid pairs' gradients of ``within_support`` are dW/r x_ij (float32), and D v and
+    D^T pi from them agree with the factor form to float32 rounding, walls included."""
+    rng, d = _walled_cloud(8, gradients=True)
+    _, ref = _walled_cloud(8)
+    assert ref.ff_g.shape == (3, 0) and d.ff_g.shape == (3, d.ff_idx.size)
+    rows = np.repeat(np.arange(d.n), np.diff(d.ff_start))
+    offset = d.x[rows] - d.x[d.ff_idx]
+    np.testing.assert_allclose(d.ff_g.T, ref.ff_f[:, None] * offset, rtol=1e-6, atol=0.0)
+    nf, nb = d.n, d.xb.shape[0]
+    v, pf, pb = rng.normal(size=(nf, 3)), rng.normal(size=nf), rng.normal(size=nb)
+    out = []
+    for disc in (d, ref):
+        df, db, a = np.zeros(nf), np.zeros(nb), np.zeros((nf, 3))
+        divergence_all(disc.x, v, disc.xb, *disc.pressure_lists, disc.m, disc.psi_b, disc.period, df, db)
+        pressure_accel_walls(disc.x, pf, pb, disc.xb, *disc.pressure_fluid_lists, disc.m, disc.psi_b, disc.period, a)
+        out.append((df, db, a))
+    for got, want in zip(*out):
+        assert np.abs(want).max() > 0
+        np.testing.assert_allclose(got, want, rtol=0.0, atol=1e-6 * np.abs(want).max())
 
 
 def test_diagonal_of_the_pressure_system():
@@ -176,7 +210,7 @@ def test_diagonal_of_the_pressure_system():
     for row in (0, 17, nf + 3, nf + 40):
         e = np.zeros(nf + nb)
         e[row] = 1.0
-        pressure_accel_walls(d.x, e[:nf], e[nf:], d.xb, *d.fluid_factor_lists, d.m, d.psi_b, d.period, a)
+        pressure_accel_walls(d.x, e[:nf], e[nf:], d.xb, *d.pressure_fluid_lists, d.m, d.psi_b, d.period, a)
         expected = rho[row] / alpha[row] if row < nf else diag_b[row - nf]
         # the operators use float32 pair factors (sph.grad_factors), the diagonal float64
         assert np.sum(a * a) == pytest.approx(expected, rel=1e-6)
@@ -196,7 +230,7 @@ def test_density_from_the_verlet_filter_matches_density_alpha():
     grid = Grid.build(np.concatenate([x, xb]).min(0) - 0.2, np.concatenate([x, xb]).max(0) + 0.2, 1.3 * h)
     wide = query(x, x, bin_points(x, grid), grid, 1.3 * h)
     assert wide.idx.size > 1.5 * d.ff_idx.size
-    start, idx, f, rho, gsum = within_support(x, wide.start, wide.idx, 0.4, h, W, dW, grid.period)
+    start, idx, f, rho, gsum, _ = within_support(x, wide.start, wide.idx, 0.4, h, W, dW, grid.period)
     np.testing.assert_array_equal(start, d.ff_start)
     for i in range(0, 400, 23):
         assert sorted(idx[start[i]:start[i + 1]]) == sorted(d.ff_idx[d.ff_start[i]:d.ff_start[i + 1]])
@@ -319,7 +353,7 @@ def test_lattice_gradient_scale_is_the_pressure_force_of_a_linear_pressure(kerne
     s, h, x, d, m, inner = _lattice_block(kernel, ratio, rho0)
     pi = c * x[:, 2] / rho0**2  # pi = p / rho^2 at rho = rho0
     a = np.zeros_like(x)
-    pressure_accel_walls(d.x, pi, np.zeros(0), d.xb, *d.fluid_factor_lists, m, d.psi_b, d.period, a, 1.0, False)
+    pressure_accel_walls(d.x, pi, np.zeros(0), d.xb, *d.pressure_fluid_lists, m, d.psi_b, d.period, a, 1.0, False)
     scale = lattice_gradient_scale(s, h, *KERNELS[kernel])
     np.testing.assert_allclose(a[inner, 2], -c / rho0 * scale, rtol=1e-5)  # float32 pair factors
     np.testing.assert_allclose(a[inner, :2], 0.0, atol=1e-5 * abs(c) / rho0)

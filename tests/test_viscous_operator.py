@@ -13,6 +13,7 @@
   particle layers.
 """
 
+import dataclasses
 import math
 
 import numpy as np
@@ -128,7 +129,11 @@ def test_first_sweep_of_a_step_matches_the_kernels_it_replaces():
     corrected_shear_rate(x, v, rho, d.xb, d.vb, d.wb, *d.fluid_factor_lists, d.m, d.psi_b, d.vol_b, 1.0, d.period, True,
                          gam, grad, face)
     div, div_b = np.zeros(n), np.zeros(nb)
-    divergence_all(x, v, d.xb, *d.pressure_lists, d.m, d.psi_b, d.period, div, div_b)
+    # from the pair factors and positions, as the first sweep computes it (the step's later
+    # sweeps read the stored float32 gradients: the same to their rounding, tests/test_sph.py)
+    by_factors = dataclasses.replace(d, ff_g=None)
+    assert d.ff_g.shape[1] == d.ff_idx.shape[0] and by_factors.ff_g.shape[1] == 0
+    divergence_all(x, v, d.xb, *by_factors.pressure_lists, d.m, d.psi_b, d.period, div, div_b)
     assert np.abs(div_b).max() > 0.0  # walls take part
     out = [np.zeros(n), np.zeros((n, 9)), np.zeros(n), np.zeros(nb)]
     divergence_and_shear_rate(x, v, rho, d.xb, d.vb, d.wb, *d.fluid_factor_lists, d.m, d.psi_b, d.vol_b, 1.0, d.period,

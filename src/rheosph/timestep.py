@@ -19,6 +19,15 @@ from .linalg import combine
 from .neighbors import NeighborList
 from .sph import Discretisation, density_alpha_walls, within_support
 
+#: the fluid pairs' kernel gradients are stored for the pressure solve's sweeps (3 float32 a
+#: pair, ``within_support``) while they take at most 64 MiB, about 230,000 fluid particles at
+#: 24 pairs each; the sweeps then read them instead of gathering the neighbours' positions
+#: (the paper's column: D v 0.25-0.40 against 0.50-0.64 ms, the pressure acceleration
+#: 0.12-0.20 against 0.29-0.48 ms, docs/performance.md). Above, the 12 bytes a pair (about
+#: 290 a particle) would break the budget of 1 KB a particle at 1M particles, and the sweeps
+#: use the factors dW/r and the positions
+GRADIENT_PAIRS = (64 << 20) // 12
+
 
 def cfl_time_step(v: np.ndarray, spacing: float, cfl: float, dt_min: float, dt_max: float,
                   p_max: float = 0.0, rho0: float = 1.0, pressure_cfl: float = 0.0) -> float:
@@ -207,13 +216,13 @@ class Stepper:
         gsum)``: the step's :class:`~rheosph.sph.Discretisation` and the fluid-fluid sums of
         the density and of alpha, made in the same pass as the pairs within h."""
         verlet, fb, bf, active = self.search.update(state.x)
-        start, idx, ff_f, rho, gsum = within_support(state.x, verlet.start, verlet.idx, self.m, self.h, self.W,
-                                                     self.dW, self.period, exact=self.search.exact,
-                                                     self_pair=False)
+        start, idx, ff_f, rho, gsum, ff_g = within_support(state.x, verlet.start, verlet.idx, self.m, self.h,
+                                                           self.W, self.dW, self.period, exact=self.search.exact,
+                                                           self_pair=False, gradient_pairs=GRADIENT_PAIRS)
         b = self.boundary
         d = Discretisation.build(state.x, b.x[active], NeighborList(start, idx), fb, bf, self.m, b.psi[active],
                                  b.volume[active], self.h, self.dW, self.period, active, ff_f, vb=b.v[active],
-                                 wb=b.omega[active])
+                                 wb=b.omega[active], ff_g=ff_g)
         return d, rho, gsum
 
     def density(self, d, rho, gsum, state) -> None:

@@ -39,6 +39,10 @@ class Discretisation:
     ff_f, fb_f, bf_f : float32 arrays, one per slot of the three lists
         Kernel-gradient factors dW(r)/r [1/m^5] of the pairs (``grad_factors``):
         gradW_ij = factor * x_ij.
+    ff_g : (3, pairs) float32
+        The fluid pairs' kernel gradients gradW_ij [1/m^4] (``within_support``), which the
+        pressure solve's sweeps read instead of the factor and the neighbour's position;
+        (3, 0), the default: not stored (the sweeps use the factors).
     active : (Nb,) int64
         Index of each of these boundary particles in the full ``BoundaryState``
         (None: all of them, in order).
@@ -74,8 +78,11 @@ class Discretisation:
     vb: np.ndarray = None
     wb: np.ndarray = None
     alpha: np.ndarray = None
+    ff_g: np.ndarray = None
 
     def __post_init__(self):
+        if self.ff_g is None:
+            object.__setattr__(self, "ff_g", np.zeros((3, 0), dtype=np.float32))
         for name in ("vb", "wb"):
             if getattr(self, name) is None:  # a frozen dataclass: set through object
                 object.__setattr__(self, name, np.zeros((self.xb.shape[0], 3)))
@@ -91,21 +98,28 @@ class Discretisation:
         return self.active if self.active is not None else np.arange(self.xb.shape[0])
 
     @classmethod
-    def build(cls, x, xb, ff, fb, bf, m, psi_b, vol_b, h, kernel, period, active=None, ff_f=None, vb=None, wb=None):
+    def build(cls, x, xb, ff, fb, bf, m, psi_b, vol_b, h, kernel, period, active=None, ff_f=None, vb=None, wb=None,
+              ff_g=None):
         """Bundle the lists (``NeighborList`` ff, fb, bf) and compute the pair factors
-        (those of ff only when ``ff_f`` is not given)."""
+        (those of ff only when ``ff_f`` is not given; ``ff_g``: ff's gradients, if stored)."""
         if ff_f is None:
             ff_f = grad_factors(x, ff.start, ff.idx, x, h, kernel, period)
         fb_f = grad_factors(x, fb.start, fb.idx, xb, h, kernel, period)
         bf_f = grad_factors(xb, bf.start, bf.idx, x, h, kernel, period)
         return cls(x, xb, ff.start, ff.idx, fb.start, fb.idx, m, psi_b, vol_b, h, kernel, kernel, period,
-                   bf.start, bf.idx, ff_f, fb_f, bf_f, active, vb, wb)
+                   bf.start, bf.idx, ff_f, fb_f, bf_f, active, vb, wb, ff_g=ff_g)
 
     @property
     def pressure_lists(self):
-        """Lists with their pair factors, in the order of ``divergence_all``."""
-        return (self.ff_start, self.ff_idx, self.ff_f, self.fb_start, self.fb_idx, self.fb_f, self.bf_start,
-                self.bf_idx, self.bf_f)
+        """Lists with their pair factors (and ff's gradients), in the order of ``divergence_all``."""
+        return (self.ff_start, self.ff_idx, self.ff_f, self.ff_g, self.fb_start, self.fb_idx, self.fb_f,
+                self.bf_start, self.bf_idx, self.bf_f)
+
+    @property
+    def pressure_fluid_lists(self):
+        """Fluid-fluid lists with their factors and gradients, then the fluid-boundary lists
+        with their factors, in the order of ``pressure_accel_walls``."""
+        return (self.ff_start, self.ff_idx, self.ff_f, self.ff_g, self.fb_start, self.fb_idx, self.fb_f)
 
     @property
     def fluid_factor_lists(self):

@@ -236,12 +236,14 @@ def _support_filter(start, idx, kept, out_start, out_idx):
 
 
 @njit(**PARALLEL)
-def _support_sums(x, start, idx, m, h, W, dW, period, rho_self, out_f, rho, gsum):
+def _support_sums(x, start, idx, m, h, W, dW, period, rho_self, out_f, out_g, rho, gsum):
     """Gradient factors (``out_f``, indexed like ``idx``), rho_i and the alpha sums of the
     pairs of the lists, all of them within the support; ``rho_self`` [kg/m^3] is added to
-    every rho_i (m W(0) for lists without the self pair, else 0)."""
+    every rho_i (m W(0) for lists without the self pair, else 0). ``out_g`` (3, pairs)
+    float32: also the gradients gradW_ij [1/m^4] themselves; with no columns, not."""
     per = periodic_lengths(period)  # None or a tuple: see pair_offset
     c = kernel_coefficients(W, dW, h)  # once per pass: no branch on the kernel per pair
+    store = out_g.shape[1] != 0
     for i in prange(x.shape[0]):
         r_i = rho_self
         gx = 0.0
@@ -256,6 +258,10 @@ def _support_sums(x, start, idx, m, h, W, dW, period, rho_self, out_f, rho, gsum
             r2 = dx * dx + dy * dy + dz * dz
             w, f = _pair_terms(c, math.sqrt(r2), h)
             out_f[s] = f
+            if store:
+                out_g[0, s] = f * dx
+                out_g[1, s] = f * dy
+                out_g[2, s] = f * dz
             r_i += m * w
             mf = m * f
             gx += mf * dx
@@ -269,15 +275,17 @@ def _support_sums(x, start, idx, m, h, W, dW, period, rho_self, out_f, rho, gsum
         gsum[i, 3] = sq
 
 
-def within_support(x, start, idx, m, h, W, dW, period, exact=False, self_pair=True):
+def within_support(x, start, idx, m, h, W, dW, period, exact=False, self_pair=True, gradient_pairs=0):
     """Keep the pairs of the CSR lists ``(start, idx)`` (fluid-fluid, e.g. Verlet lists with
     a skin) that lie within the support ``h`` [m] now, with their gradient factors, and the
     fluid part of the density in the same pass.
 
-    Returns ``(start, idx, factors, rho, gsum)``: the exact lists; dW(r)/r [1/m^5] (float32)
-    of each kept pair, as ``grad_factors`` would compute them; rho_i = sum_j m W_ij
-    [kg/m^3]; and (N,4) sums (sum_j m gradW_ij, sum_j |m gradW_ij|^2) that
-    ``density_alpha_walls`` completes into rho_i and alpha_i with the wall terms.
+    Returns ``(start, idx, factors, rho, gsum, gradients)``: the exact lists; dW(r)/r
+    [1/m^5] (float32) of each kept pair, as ``grad_factors`` would compute them; rho_i =
+    sum_j m W_ij [kg/m^3]; (N,4) sums (sum_j m gradW_ij, sum_j |m gradW_ij|^2) that
+    ``density_alpha_walls`` completes into rho_i and alpha_i with the wall terms; and the
+    kept pairs' kernel gradients gradW_ij = factor x_ij [1/m^4], (3, pairs) float32, when
+    there are at most ``gradient_pairs`` kept pairs (else (3, 0): not stored).
 
     ``exact``: the lists hold only pairs within h already (a search at radius h, which
     applies the same test r^2 < h^2); they are returned as they are and the filtering
@@ -300,9 +308,10 @@ def within_support(x, start, idx, m, h, W, dW, period, exact=False, self_pair=Tr
         _support_filter(start, idx, kept, out_start, out_idx)
         del kept
     f = np.empty(out_idx.shape[0], dtype=np.float32)
+    g = np.empty((3, out_idx.shape[0] if out_idx.shape[0] <= gradient_pairs else 0), dtype=np.float32)
     rho_self = 0.0 if self_pair else float(m) * kernel_value(W, 0.0, float(h))
-    _support_sums(x, out_start, out_idx, float(m), float(h), W, dW, period, rho_self, f, rho, gsum)
-    return out_start, out_idx, f, rho, gsum
+    _support_sums(x, out_start, out_idx, float(m), float(h), W, dW, period, rho_self, f, g, rho, gsum)
+    return out_start, out_idx, f, rho, gsum, g
 
 
 @njit(**PARALLEL)
@@ -379,7 +388,7 @@ def density_alpha(x, xb, ff_start, ff_idx, fb_start, fb_idx, m, psi_b, h, W, dW,
     with the pair factors) and ``density_alpha_walls``; this is their composition for given
     fluid-fluid lists.
     """
-    _, _, _, rho_ff, gsum = within_support(x, ff_start, ff_idx, m, h, W, dW, period)
+    rho_ff, gsum = within_support(x, ff_start, ff_idx, m, h, W, dW, period)[3:5]
     rho[:] = rho_ff
     density_alpha_walls(x, xb, fb_start, fb_idx, psi_b, h, W, dW, period, m, gsum, rho, alpha)
 

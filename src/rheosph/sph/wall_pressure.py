@@ -31,14 +31,17 @@ from .operators import _grad_factor, pair_offset, pair_vector, periodic_lengths
 
 
 @njit(**PARALLEL)
-def divergence_all(x, v, xb, ff_start, ff_idx, ff_f, fb_start, fb_idx, fb_f, bf_start, bf_idx, bf_f, m, psi_b,
-                   period, out_f, out_b):
+def divergence_all(x, v, xb, ff_start, ff_idx, ff_f, ff_g, fb_start, fb_idx, fb_f, bf_start, bf_idx, bf_f, m,
+                   psi_b, period, out_f, out_b):
     """(D v) for fluid rows (``out_f``, (N,)) and wall rows (``out_b``, (Nb,)) [kg/(m^3 s)].
 
     ``ff_f``, ``fb_f``, ``bf_f`` are the step's kernel-gradient factors dW(r)/r of each pair
-    (``grad_factors``), so the iteration evaluates no kernel."""
+    (``grad_factors``), so the iteration evaluates no kernel. ``ff_g`` (3, pairs): the fluid
+    pairs' gradients themselves (``within_support``), read instead of the factor and the
+    neighbour's position; with no columns the factors are used."""
     per = periodic_lengths(period)  # None or a tuple: see pair_offset
     n = x.shape[0]
+    stored = ff_g.shape[1] != 0
     for i in prange(n):
         acc = 0.0
         xi0 = x[i, 0]
@@ -47,10 +50,15 @@ def divergence_all(x, v, xb, ff_start, ff_idx, ff_f, fb_start, fb_idx, fb_f, bf_
         vi0 = v[i, 0]
         vi1 = v[i, 1]
         vi2 = v[i, 2]
-        for s in range(np.uint64(ff_start[i]), np.uint64(ff_start[i + 1])):
-            j = np.uint64(ff_idx[s])
-            dx, dy, dz = pair_offset(xi0, xi1, xi2, x, j, per)
-            acc += ff_f[s] * ((vi0 - v[j, 0]) * dx + (vi1 - v[j, 1]) * dy + (vi2 - v[j, 2]) * dz)
+        if stored:
+            for s in range(np.uint64(ff_start[i]), np.uint64(ff_start[i + 1])):
+                j = np.uint64(ff_idx[s])
+                acc += (vi0 - v[j, 0]) * ff_g[0, s] + (vi1 - v[j, 1]) * ff_g[1, s] + (vi2 - v[j, 2]) * ff_g[2, s]
+        else:
+            for s in range(np.uint64(ff_start[i]), np.uint64(ff_start[i + 1])):
+                j = np.uint64(ff_idx[s])
+                dx, dy, dz = pair_offset(xi0, xi1, xi2, x, j, per)
+                acc += ff_f[s] * ((vi0 - v[j, 0]) * dx + (vi1 - v[j, 1]) * dy + (vi2 - v[j, 2]) * dz)
         out_f[i] = divergence_wall_pairs(m * acc, xi0, xi1, xi2, vi0, vi1, vi2, xb, fb_start, fb_idx, fb_f, psi_b,
                                          i, per)
     for b in prange(xb.shape[0]):
@@ -108,13 +116,15 @@ def add_divergence_of_uniform(x, xb, fb_start, fb_idx, fb_f, bf_start, bf_idx, b
 
 
 @njit(**PARALLEL)
-def pressure_accel_walls(x, pi_f, pi_b, xb, ff_start, ff_idx, ff_f, fb_start, fb_idx, fb_f, m, psi_b, period,
-                         out, scale=1.0, accumulate=False):
-    """a = -D^T pi [m/s^2] (see the module docstring), with the pair factors of ``divergence_all``.
+def pressure_accel_walls(x, pi_f, pi_b, xb, ff_start, ff_idx, ff_f, ff_g, fb_start, fb_idx, fb_f, m, psi_b,
+                         period, out, scale=1.0, accumulate=False):
+    """a = -D^T pi [m/s^2] (see the module docstring), with the pair factors (and, where
+    stored, the fluid pairs' gradients ``ff_g``) of ``divergence_all``.
 
     Writes ``out = scale * a``, or adds it (``accumulate``): v += dt a in the same pass."""
     per = periodic_lengths(period)  # None or a tuple: see pair_offset
     n = x.shape[0]
+    stored = ff_g.shape[1] != 0
     for k in prange(n):
         pk = pi_f[k]
         xk0 = x[k, 0]
@@ -123,13 +133,20 @@ def pressure_accel_walls(x, pi_f, pi_b, xb, ff_start, ff_idx, ff_f, fb_start, fb
         ax = 0.0
         ay = 0.0
         az = 0.0
-        for s in range(np.uint64(ff_start[k]), np.uint64(ff_start[k + 1])):
-            j = np.uint64(ff_idx[s])
-            dx, dy, dz = pair_offset(xk0, xk1, xk2, x, j, per)
-            f = -m * (pk + pi_f[j]) * ff_f[s]
-            ax += f * dx
-            ay += f * dy
-            az += f * dz
+        if stored:
+            for s in range(np.uint64(ff_start[k]), np.uint64(ff_start[k + 1])):
+                f = -m * (pk + pi_f[np.uint64(ff_idx[s])])
+                ax += f * ff_g[0, s]
+                ay += f * ff_g[1, s]
+                az += f * ff_g[2, s]
+        else:
+            for s in range(np.uint64(ff_start[k]), np.uint64(ff_start[k + 1])):
+                j = np.uint64(ff_idx[s])
+                dx, dy, dz = pair_offset(xk0, xk1, xk2, x, j, per)
+                f = -m * (pk + pi_f[j]) * ff_f[s]
+                ax += f * dx
+                ay += f * dy
+                az += f * dz
         for s in range(np.uint64(fb_start[k]), np.uint64(fb_start[k + 1])):
             b = np.uint64(fb_idx[s])
             dx, dy, dz = pair_offset(xk0, xk1, xk2, xb, b, per)
