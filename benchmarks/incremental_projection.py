@@ -138,7 +138,7 @@ def prototype_step(sim, dt, index, eta, max_iterations, det_min):
             break
         new = np.maximum(phi + np.where(inv_diag > 0.0, OMEGA * e * inv_diag / dt ** 2, 0.0), -pi_n)
         dphi, phi = new - phi, new
-        pressure_accel_walls(d.x, dphi[:nf], dphi[nf:], d.xb, *d.pressure_fluid_lists, d.m, d.psi_b, d.period,
+        pressure_accel_walls(d.x, dphi[:nf], dphi[nf:], d.xb, *d.fluid_gradient_lists, d.m, d.psi_b, d.period,
                              state.v, dt, True)
         it += 1
     p = (pi_n + phi) * rho_all ** 2

@@ -71,7 +71,7 @@ def test_pressure_forces_conserve_linear_and_angular_momentum(gradients):
     rho = rng.uniform(900, 1100, 800)
     kappa = rng.uniform(0, 50, 800)
     a = np.zeros((800, 3))
-    pressure_accel_walls(d.x, kappa / rho, np.zeros(0), d.xb, *d.pressure_fluid_lists, d.m, d.psi_b, d.period, a)
+    pressure_accel_walls(d.x, kappa / rho, np.zeros(0), d.xb, *d.fluid_gradient_lists, d.m, d.psi_b, d.period, a)
     F = d.m * a
     scale = np.abs(F).max()
     assert scale > 0
@@ -170,7 +170,7 @@ def test_pressure_update_is_the_transpose_of_the_density_prediction(gradients):
         df, db = np.zeros(nf), np.zeros(nb)
         divergence_all(d.x, v, d.xb, *d.pressure_lists, d.m, d.psi_b, d.period, df, db)
         a = np.zeros((nf, 3))
-        pressure_accel_walls(d.x, pf, pb, d.xb, *d.pressure_fluid_lists, d.m, d.psi_b, d.period, a)
+        pressure_accel_walls(d.x, pf, pb, d.xb, *d.fluid_gradient_lists, d.m, d.psi_b, d.period, a)
         lhs = df @ pf + db @ pb
         assert np.abs(db).max() > 0  # the walls take part
         assert lhs == pytest.approx(-np.sum(v * a), rel=1e-10)
@@ -191,7 +191,7 @@ def test_stored_gradients_are_the_factor_times_the_offset_and_give_the_same_swee
     for disc in (d, ref):
         df, db, a = np.zeros(nf), np.zeros(nb), np.zeros((nf, 3))
         divergence_all(disc.x, v, disc.xb, *disc.pressure_lists, disc.m, disc.psi_b, disc.period, df, db)
-        pressure_accel_walls(disc.x, pf, pb, disc.xb, *disc.pressure_fluid_lists, disc.m, disc.psi_b, disc.period, a)
+        pressure_accel_walls(disc.x, pf, pb, disc.xb, *disc.fluid_gradient_lists, disc.m, disc.psi_b, disc.period, a)
         out.append((df, db, a))
     for got, want in zip(*out):
         assert np.abs(want).max() > 0
@@ -210,7 +210,7 @@ def test_diagonal_of_the_pressure_system():
     for row in (0, 17, nf + 3, nf + 40):
         e = np.zeros(nf + nb)
         e[row] = 1.0
-        pressure_accel_walls(d.x, e[:nf], e[nf:], d.xb, *d.pressure_fluid_lists, d.m, d.psi_b, d.period, a)
+        pressure_accel_walls(d.x, e[:nf], e[nf:], d.xb, *d.fluid_gradient_lists, d.m, d.psi_b, d.period, a)
         expected = rho[row] / alpha[row] if row < nf else diag_b[row - nf]
         # the operators use float32 pair factors (sph.grad_factors), the diagonal float64
         assert np.sum(a * a) == pytest.approx(expected, rel=1e-6)
@@ -353,7 +353,7 @@ def test_lattice_gradient_scale_is_the_pressure_force_of_a_linear_pressure(kerne
     s, h, x, d, m, inner = _lattice_block(kernel, ratio, rho0)
     pi = c * x[:, 2] / rho0**2  # pi = p / rho^2 at rho = rho0
     a = np.zeros_like(x)
-    pressure_accel_walls(d.x, pi, np.zeros(0), d.xb, *d.pressure_fluid_lists, m, d.psi_b, d.period, a, 1.0, False)
+    pressure_accel_walls(d.x, pi, np.zeros(0), d.xb, *d.fluid_gradient_lists, m, d.psi_b, d.period, a, 1.0, False)
     scale = lattice_gradient_scale(s, h, *KERNELS[kernel])
     np.testing.assert_allclose(a[inner, 2], -c / rho0 * scale, rtol=1e-5)  # float32 pair factors
     np.testing.assert_allclose(a[inner, :2], 0.0, atol=1e-5 * abs(c) / rho0)

@@ -58,15 +58,20 @@ def _errors(n):
     tr = np.zeros_like(x)
     transpose_stress_accel(d.x, rho, mu, grad, d.ff_start, d.ff_idx, d.ff_f, d.m, d.period, tr)
     # the implicit solve takes the same term, and the Laplacian's local normalisation, from one sweep
-    # (rest densities that make every row an interior one, then every row a free-surface one)
+    # (rest densities that make every row an interior one, then every row a free-surface one),
+    # from the pair offsets, or from the stored float32 gradients (the same to their rounding)
+    by_factors = dataclasses.replace(d, ff_g=None)
+    assert d.ff_g.shape[1] == d.ff_idx.shape[0]
     for rho0, interior in ((rho.min(), True), (2.0 * rho.max(), False)):
-        fused, s_fused, s_alone = np.zeros_like(x), np.zeros(d.n), np.zeros(d.n)
-        args = (d.xb, *d.fluid_factor_lists, d.m, d.vol_b, d.h, d.period, rho0, 0.5)
-        laplacian_local_scale_transpose(d.x, rho, mu, grad, *args, s_fused, fused)
-        laplacian_local_scale(d.x, rho, *args, s_alone)
-        np.testing.assert_allclose(fused, tr, rtol=0.0, atol=1e-12 * np.abs(tr).max())
-        np.testing.assert_allclose(s_fused, s_alone, rtol=1e-14)
-        assert np.all(s_alone != 0.5) if interior else np.all(s_alone == 0.5)
+        for lists, tol in ((by_factors, 1e-12), (d, 1e-6)):
+            fused, s_fused, s_alone = np.zeros_like(x), np.zeros(d.n), np.zeros(d.n)
+            rest = (d.m, d.vol_b, d.h, d.period, rho0, 0.5)
+            laplacian_local_scale_transpose(d.x, rho, mu, grad, d.xb, *lists.fluid_gradient_lists, *rest, s_fused,
+                                            fused)
+            laplacian_local_scale(d.x, rho, d.xb, *d.fluid_factor_lists, *rest, s_alone)
+            np.testing.assert_allclose(fused, tr, rtol=0.0, atol=tol * np.abs(tr).max())
+            np.testing.assert_allclose(s_fused, s_alone, rtol=1e-14 if tol < 1e-6 else tol)
+            assert np.all(s_alone != 0.5) if interior else np.all(s_alone == 0.5)
     ref = np.abs(exact).max()
     return np.abs(lap - exact).max() / ref, np.abs(lap + tr - exact).max() / ref
 
@@ -129,17 +134,20 @@ def test_first_sweep_of_a_step_matches_the_kernels_it_replaces():
     corrected_shear_rate(x, v, rho, d.xb, d.vb, d.wb, *d.fluid_factor_lists, d.m, d.psi_b, d.vol_b, 1.0, d.period, True,
                          gam, grad, face)
     div, div_b = np.zeros(n), np.zeros(nb)
-    # from the pair factors and positions, as the first sweep computes it (the step's later
-    # sweeps read the stored float32 gradients: the same to their rounding, tests/test_sph.py)
+    # from the pair factors and positions (the stored float32 gradients give the same to their
+    # rounding, tests/test_sph.py)
     by_factors = dataclasses.replace(d, ff_g=None)
     assert d.ff_g.shape[1] == d.ff_idx.shape[0] and by_factors.ff_g.shape[1] == 0
     divergence_all(x, v, d.xb, *by_factors.pressure_lists, d.m, d.psi_b, d.period, div, div_b)
     assert np.abs(div_b).max() > 0.0  # walls take part
-    out = [np.zeros(n), np.zeros((n, 9)), np.zeros(n), np.zeros(nb)]
-    divergence_and_shear_rate(x, v, rho, d.xb, d.vb, d.wb, *d.fluid_factor_lists, d.m, d.psi_b, d.vol_b, 1.0, d.period,
-                              True, out[0], out[1], face, out[2], d.bf_start, d.bf_idx, d.bf_f, out[3])
-    for got, ref in zip(out, (gam, grad, div, div_b)):
-        np.testing.assert_allclose(got, ref, rtol=0.0, atol=1e-13 * np.abs(ref).max())
+    # from the pair offsets (the step's first sweep where it stores no gradients): the same
+    # sums; from the stored float32 gradients (the step's way): the same to their rounding
+    for lists, tol in ((by_factors, 1e-13), (d, 1e-6)):
+        out = [np.zeros(n), np.zeros((n, 9)), np.zeros(n), np.zeros(nb)]
+        divergence_and_shear_rate(x, v, rho, d.xb, d.vb, d.wb, *lists.fluid_gradient_lists, d.m, d.psi_b, d.vol_b, 1.0,
+                                  d.period, True, out[0], out[1], face, out[2], d.bf_start, d.bf_idx, d.bf_f, out[3])
+        for got, ref in zip(out, (gam, grad, div, div_b)):
+            np.testing.assert_allclose(got, ref, rtol=0.0, atol=tol * np.abs(ref).max())
 
 
 def test_implicit_matrix_is_symmetric_positive_definite_and_its_diagonal_exact():
@@ -150,23 +158,27 @@ def test_implicit_matrix_is_symmetric_positive_definite_and_its_diagonal_exact()
     lam = np.linalg.eigvalsh(0.5 * (A + A.T))
     assert lam.min() > 0.0
     print(f"{d.n} particles: eigenvalues of A in [{lam.min():.4f}, {lam.max():.1f}]")
-    diag = np.zeros((d.n, 3))
-    weight, coef = np.zeros(d.ff_idx.shape[0], dtype=np.float32), np.zeros((d.n, 5))
-    laplacian_assemble(d.x, sim.particles.rho, mu, d.xb, *d.fluid_factor_lists, d.m, d.psi_b, 1.0, d.h,
-                       d.period, dt, np.full(d.n, sim._stepper.viscosity.scale), sim._stepper.viscosity.wall_face,
-                       weight, coef, diag)
-    np.testing.assert_allclose(diag.ravel(), np.diag(A), rtol=1e-12)
-    # the stored matrix (float32 pair weights) applied column by column: A to float32 rounding,
-    # and exactly symmetric (w_ij and w_ji are the same float)
-    S = np.zeros_like(A)
-    e, out = np.zeros((d.n, 3)), np.zeros((d.n, 3))
-    for c in range(A.shape[0]):
-        e[:] = 0.0
-        e.flat[c] = 1.0
-        laplacian_apply(e, d.ff_start, d.ff_idx, weight, coef, dt, out)
-        S[:, c] = out.ravel()
-    assert np.abs(S - A).max() <= 1e-6 * np.abs(A).max()
-    assert np.abs(S - S.T).max() <= 1e-12 * np.abs(S).max()
+    # assembled from the pair offsets (the operator's own arithmetic) and from the stored
+    # float32 gradients (the step's way: the same to their rounding)
+    assert d.ff_g.shape[1] == d.ff_idx.shape[0]
+    for lists, tol in ((dataclasses.replace(d, ff_g=None), 1e-12), (d, 1e-6)):
+        diag = np.zeros((d.n, 3))
+        weight, coef = np.zeros(d.ff_idx.shape[0], dtype=np.float32), np.zeros((d.n, 5))
+        laplacian_assemble(d.x, sim.particles.rho, mu, d.xb, *lists.fluid_gradient_lists, d.m, d.psi_b, 1.0, d.h,
+                           d.period, dt, np.full(d.n, sim._stepper.viscosity.scale), sim._stepper.viscosity.wall_face,
+                           weight, coef, diag)
+        np.testing.assert_allclose(diag.ravel(), np.diag(A), rtol=tol)
+        # the stored matrix (float32 pair weights) applied column by column: A to float32 rounding,
+        # and exactly symmetric (w_ij and w_ji are the same float)
+        S = np.zeros_like(A)
+        e, out = np.zeros((d.n, 3)), np.zeros((d.n, 3))
+        for c in range(A.shape[0]):
+            e[:] = 0.0
+            e.flat[c] = 1.0
+            laplacian_apply(e, d.ff_start, d.ff_idx, weight, coef, dt, out)
+            S[:, c] = out.ravel()
+        assert np.abs(S - A).max() <= 1e-6 * np.abs(A).max()
+        assert np.abs(S - S.T).max() <= 1e-12 * np.abs(S).max()
 
 
 def test_implicit_step_damps_a_layer_alternating_velocity():

@@ -60,7 +60,7 @@ class EquationOfState:
         self._pb = np.where(covered, np.maximum(k * (self._rho_b - rho0), 0.0), 0.0)
         acc = np.zeros((d.n, 3))
         pressure_accel_walls(d.x, p / (rho * rho), self._pb / np.maximum(self._rho_b, 1e-12) ** 2, d.xb,
-                             *d.pressure_fluid_lists, d.m, d.psi_b, d.period, acc)
+                             *d.fluid_gradient_lists, d.m, d.psi_b, d.period, acc)
         v += dt * acc
         err = np.maximum(rho - rho0, 0.0) / rho0
         return ProjectionResult(0, float(err.mean()) if d.n else 0.0, float(err.max()) if d.n else 0.0, True)

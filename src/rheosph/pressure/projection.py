@@ -209,7 +209,7 @@ class PressureProjection:
     def _update(self, d, v, dt, pi):
         """v -= dt D^T pi: the velocity correction of stiffness ``pi`` (fluid and wall rows), in one pass."""
         nf = d.n
-        pressure_accel_walls(d.x, pi[:nf], pi[nf:], d.xb, *d.pressure_fluid_lists, d.m, d.psi_b, d.period, v,
+        pressure_accel_walls(d.x, pi[:nf], pi[nf:], d.xb, *d.fluid_gradient_lists, d.m, d.psi_b, d.period, v,
                              dt, True)
 
     def _warm_start(self, d, v, dt, pi):

@@ -116,9 +116,10 @@ class Discretisation:
                 self.bf_start, self.bf_idx, self.bf_f)
 
     @property
-    def pressure_fluid_lists(self):
-        """Fluid-fluid lists with their factors and gradients, then the fluid-boundary lists
-        with their factors, in the order of ``pressure_accel_walls``."""
+    def fluid_gradient_lists(self):
+        """Fluid-fluid lists with their factors and stored gradients, then the fluid-boundary
+        lists with their factors: the order of ``pressure_accel_walls`` and of the implicit
+        viscosity's sweeps that read the gradients (``sph.viscous.laplacian_assemble``)."""
         return (self.ff_start, self.ff_idx, self.ff_f, self.ff_g, self.fb_start, self.fb_idx, self.fb_f)
 
     @property

@@ -18,9 +18,13 @@ def _accumulate(acc, u0, u1, u2, f, dx, dy, dz):
     """One pair's share of G = sum u (x) (f x_ij) (9 entries, row by row) and of the upper
     triangle of M = sum (x_j - x_i) (x) (f x_ij) (m00, m01, m02, m11, m12, m22), f = V dW/r;
     ``acc`` and the result are those 15 numbers (scalars: no array per particle)."""
-    gw0 = f * dx
-    gw1 = f * dy
-    gw2 = f * dz
+    return _gradient_terms(acc, u0, u1, u2, f * dx, f * dy, f * dz, dx, dy, dz)
+
+
+@njit(**DEVICE)
+def _gradient_terms(acc, u0, u1, u2, gw0, gw1, gw2, dx, dy, dz):
+    """``_accumulate`` from V gradW_ij = (gw0, gw1, gw2) and x_ij = (dx, dy, dz) as given:
+    G += u (x) V gradW, M -= x_ij (x) V gradW (the stored-gradient form passes x_ij = g / f)."""
     return (acc[0] + u0 * gw0, acc[1] + u0 * gw1, acc[2] + u0 * gw2,
             acc[3] + u1 * gw0, acc[4] + u1 * gw1, acc[5] + u1 * gw2,
             acc[6] + u2 * gw0, acc[7] + u2 * gw1, acc[8] + u2 * gw2,
@@ -46,9 +50,9 @@ def corrected_shear_rate(x, v, rho, xb, vb, wb, ff_start, ff_idx, ff_f, fb_start
     ``grad`` (N, 9) receives grad v row by row (grad[i, 3 c + d] = d v_c / d x_d) unless it
     has no rows.
     """
-    divergence_and_shear_rate(x, v, rho, xb, vb, wb, ff_start, ff_idx, ff_f, fb_start, fb_idx, fb_f, m, psi_b, vol_b,
-                              wall, period, correct, out, grad, face, _NO_ROWS, _NO_LIST, _NO_PAIRS, _NO_FACTORS,
-                              _NO_ROWS)
+    divergence_and_shear_rate(x, v, rho, xb, vb, wb, ff_start, ff_idx, ff_f, _NO_GRADIENTS, fb_start, fb_idx, fb_f, m,
+                              psi_b, vol_b, wall, period, correct, out, grad, face, _NO_ROWS, _NO_LIST, _NO_PAIRS,
+                              _NO_FACTORS, _NO_ROWS)
 
 
 #: the divergence arguments of ``divergence_and_shear_rate`` when only the shear rate is wanted
@@ -56,20 +60,25 @@ _NO_ROWS = np.zeros(0)
 _NO_LIST = np.zeros(1, dtype=np.int64)
 _NO_PAIRS = np.zeros(0, dtype=np.int32)
 _NO_FACTORS = np.zeros(0, dtype=np.float32)
+_NO_GRADIENTS = np.zeros((3, 0), dtype=np.float32)
 
 
 @njit(**PARALLEL)
-def divergence_and_shear_rate(x, v, rho, xb, vb, wb, ff_start, ff_idx, ff_f, fb_start, fb_idx, fb_f, m, psi_b, vol_b,
-                              wall, period, correct, out, grad, face, div, bf_start, bf_idx, bf_f, div_b):
+def divergence_and_shear_rate(x, v, rho, xb, vb, wb, ff_start, ff_idx, ff_f, ff_g, fb_start, fb_idx, fb_f, m, psi_b,
+                              vol_b, wall, period, correct, out, grad, face, div, bf_start, bf_idx, bf_f, div_b):
     """``corrected_shear_rate`` (all arguments the same) and, in the same traversal of the
     pairs, the pressure solve's divergence D v [kg/(m^3 s)] as
     ``sph.wall_pressure.divergence_all`` gives it: the fluid rows into ``div`` (N,; no rows:
     no divergence) and, from the wall-fluid lists ``bf_*``, the wall rows into ``div_b``
     (Nb,). Both read the pair's offset, factor and v_j, so the step's first divergence
     evaluation and the velocity gradient of the same velocity cost one sweep (on the paper's
-    column 0.71-0.73 ms against 1.01-1.09 ms for the two kernels, 2 threads)."""
+    column 0.71-0.73 ms against 1.01-1.09 ms for the two kernels, 2 threads). ``ff_g`` (3,
+    pairs): the fluid pairs' stored gradients g = f x_ij, from which their terms then come
+    without the neighbours' positions (the offset in M's term as x_ij = g / f); no columns:
+    from the factors and positions."""
     per = periodic_lengths(period)  # None or a tuple: see pair_offset
     rows = div.shape[0] > 0
+    stored = ff_g.shape[1] != 0
     for i in prange(x.shape[0]):
         xi0 = x[i, 0]
         xi1 = x[i, 1]
@@ -79,16 +88,32 @@ def divergence_and_shear_rate(x, v, rho, xb, vb, wb, ff_start, ff_idx, ff_f, fb_
         vi2 = v[i, 2]
         acc = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
         d = 0.0
-        for s in range(np.uint64(ff_start[i]), np.uint64(ff_start[i + 1])):
-            j = np.uint64(ff_idx[s])
-            dx, dy, dz = pair_offset(xi0, xi1, xi2, x, j, per)
-            u0 = v[j, 0] - vi0
-            u1 = v[j, 1] - vi1
-            u2 = v[j, 2] - vi2
-            f = ff_f[s]
-            if rows:
-                d -= f * (u0 * dx + u1 * dy + u2 * dz)
-            acc = _accumulate(acc, u0, u1, u2, m / rho[j] * f, dx, dy, dz)
+        if stored:
+            for s in range(np.uint64(ff_start[i]), np.uint64(ff_start[i + 1])):
+                j = np.uint64(ff_idx[s])
+                u0 = v[j, 0] - vi0
+                u1 = v[j, 1] - vi1
+                u2 = v[j, 2] - vi2
+                g0 = np.float64(ff_g[0, s])
+                g1 = np.float64(ff_g[1, s])
+                g2 = np.float64(ff_g[2, s])
+                if rows:
+                    d -= u0 * g0 + u1 * g1 + u2 * g2
+                f = np.float64(ff_f[s])
+                inv = 1.0 / f if f != 0.0 else 0.0  # x_ij = g / f (0 where f is: no term)
+                vol = m / rho[j]
+                acc = _gradient_terms(acc, u0, u1, u2, vol * g0, vol * g1, vol * g2, g0 * inv, g1 * inv, g2 * inv)
+        else:
+            for s in range(np.uint64(ff_start[i]), np.uint64(ff_start[i + 1])):
+                j = np.uint64(ff_idx[s])
+                dx, dy, dz = pair_offset(xi0, xi1, xi2, x, j, per)
+                u0 = v[j, 0] - vi0
+                u1 = v[j, 1] - vi1
+                u2 = v[j, 2] - vi2
+                f = ff_f[s]
+                if rows:
+                    d -= f * (u0 * dx + u1 * dy + u2 * dz)
+                acc = _accumulate(acc, u0, u1, u2, m / rho[j] * f, dx, dy, dz)
         if rows:
             div[i] = divergence_wall_pairs(m * d, xi0, xi1, xi2, vi0, vi1, vi2, xb, fb_start, fb_idx, fb_f, psi_b, i,
                                            per)
@@ -210,23 +235,35 @@ def _scale_finish(acc, x, xb, fb_start, fb_idx, fb_f, vol_b, i, per, eps2, fallb
 
 
 @njit(**PARALLEL)
-def laplacian_local_scale_transpose(x, rho, mu, grad, xb, ff_start, ff_idx, ff_f, fb_start, fb_idx, fb_f, m, vol_b, h,
-                                    period, rho0, fallback, out, acc_t):
+def laplacian_local_scale_transpose(x, rho, mu, grad, xb, ff_start, ff_idx, ff_f, ff_g, fb_start, fb_idx, fb_f, m,
+                                    vol_b, h, period, rho0, fallback, out, acc_t):
     """``laplacian_local_scale`` into ``out`` and ``transpose_stress_accel`` of ``grad`` (N, 9)
     and ``mu`` into ``acc_t`` (N, 3) [m/s^2] in one traversal of the pairs (the same device
-    functions as those two kernels: the implicit solve's first sweep of a step)."""
+    functions as those two kernels: the implicit solve's first sweep of a step). ``ff_g``
+    (3, pairs): the fluid pairs' stored gradients, from which the fluid pairs' terms then come
+    without the neighbours' positions (``stored_pair_terms``); no columns: from the factors
+    and positions."""
     per = periodic_lengths(period)  # None or a tuple: see pair_offset
     eps2 = MORRIS_EPS * h * h
+    stored = ff_g.shape[1] != 0
     for i in prange(x.shape[0]):
         xi0 = x[i, 0]
         xi1 = x[i, 1]
         xi2 = x[i, 2]
         acc = 0.0
         t = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-        for s in range(np.uint64(ff_start[i]), np.uint64(ff_start[i + 1])):
-            j = np.uint64(ff_idx[s])
-            acc = _scale_pair(acc, xi0, xi1, xi2, x, j, m / rho[j], ff_f[s], per, eps2)
-            t = transpose_stress_pair(xi0, xi1, xi2, x, rho, mu, grad, j, m, ff_f, s, per, t)
+        if stored:
+            for s in range(np.uint64(ff_start[i]), np.uint64(ff_start[i + 1])):
+                j = np.uint64(ff_idx[s])
+                vol = m / rho[j]
+                q, r2, g0, g1, g2 = stored_pair_terms(ff_f, ff_g, s, eps2)
+                acc -= vol * q * r2
+                t = transpose_stress_terms(t, mu[j], grad, j, vol * g0, vol * g1, vol * g2)
+        else:
+            for s in range(np.uint64(ff_start[i]), np.uint64(ff_start[i + 1])):
+                j = np.uint64(ff_idx[s])
+                acc = _scale_pair(acc, xi0, xi1, xi2, x, j, m / rho[j], ff_f[s], per, eps2)
+                t = transpose_stress_pair(xi0, xi1, xi2, x, rho, mu, grad, j, m, ff_f, s, per, t)
         acc_t[i, 0], acc_t[i, 1], acc_t[i, 2] = transpose_stress_finish(t, i, mu, rho, grad)
         out[i] = fallback if rho[i] < LOCAL_SCALE_MIN_DENSITY * rho0 else \
             _scale_finish(acc, x, xb, fb_start, fb_idx, fb_f, vol_b, i, per, eps2, fallback)
@@ -255,6 +292,36 @@ def transpose_stress_pair(xi0, xi1, xi2, x, rho, mu, grad, j, m, ff_f, s, per, a
 
 
 @njit(**DEVICE)
+def transpose_stress_terms(acc, mu_j, grad, j, gx, gy, gz):
+    """``transpose_stress_pair`` from V_j gradW_ij = (gx, gy, gz) [1/m] and mu_j [Pa s] as
+    given: the stored-gradient form, without the pair offset."""
+    return (acc[0] + mu_j * (grad[j, 0] * gx + grad[j, 3] * gy + grad[j, 6] * gz),
+            acc[1] + mu_j * (grad[j, 1] * gx + grad[j, 4] * gy + grad[j, 7] * gz),
+            acc[2] + mu_j * (grad[j, 2] * gx + grad[j, 5] * gy + grad[j, 8] * gz),
+            acc[3] + gx, acc[4] + gy, acc[5] + gz)
+
+
+@njit(**DEVICE)
+def stored_pair_terms(ff_f, ff_g, s, eps2):
+    """``(q, r2, g0, g1, g2)`` of the fluid pair in slot s from its stored gradient g = f x_ij
+    (``ff_g``, float32) and factor f = dW/r (``ff_f``): q = f r^2 / (r^2 + eps2) [1/m^3], the
+    Morris weight's geometric part, and r^2 = |g|^2 / f^2 [m^2], so q = f |g|^2 / (|g|^2 +
+    eps2 f^2) without the positions (0 for a pair whose factor is 0: r = h). r^2 and q
+    come out of the rounding of g (float32: 1e-7 relative) and are the same for ij and ji."""
+    f = np.float64(ff_f[s])
+    g0 = np.float64(ff_g[0, s])
+    g1 = np.float64(ff_g[1, s])
+    g2 = np.float64(ff_g[2, s])
+    gg = g0 * g0 + g1 * g1 + g2 * g2
+    ff = f * f
+    den = gg + eps2 * ff
+    ok = ff > 0.0
+    q = f * gg / den if ok else 0.0
+    r2 = gg / ff if ok else 0.0
+    return q, r2, g0, g1, g2
+
+
+@njit(**DEVICE)
 def transpose_stress_finish(acc, i, mu, rho, grad):
     """a_i [m/s^2] of ``transpose_stress_accel`` from the six sums of ``transpose_stress_pair``:
     (sum_j V_j T_j gradW_ij - T_i sum_j V_j gradW_ij) / rho_i."""
@@ -269,8 +336,8 @@ def transpose_stress_finish(acc, i, mu, rho, grad):
 
 
 @njit(**PARALLEL)
-def laplacian_assemble(x, rho, mu, xb, ff_start, ff_idx, ff_f, fb_start, fb_idx, fb_f, m, psi_b, wall, h, period, dt,
-                       scale, face, weight, wall_coef, out):
+def laplacian_assemble(x, rho, mu, xb, ff_start, ff_idx, ff_f, ff_g, fb_start, fb_idx, fb_f, m, psi_b, wall, h, period,
+                       dt, scale, face, weight, wall_coef, out):
     """The implicit matrix A = I - dt L_mu of ``sph.laplacian_viscous_accel`` with static walls,
     stored for ``laplacian_apply``, and its Jacobi diagonal, from the same device functions
     (``sph.operators.morris_pair_weight``, ``morris_wall_weight``):
@@ -289,9 +356,13 @@ def laplacian_assemble(x, rho, mu, xb, ff_start, ff_idx, ff_f, fb_start, fb_idx,
     loads and its arithmetic. Applying A to the solve's first two vectors in this sweep as
     well was slower than ``laplacian_apply_two`` after it (2.2 against 1.1 + 0.8 ms on the
     paper's column, in one process: the extra sums and branches in the pair loop cost more
-    than a second traversal)."""
+    than a second traversal). ``ff_g`` (3, pairs): the fluid pairs' stored gradients, from
+    which the fluid weights then come without the neighbours' positions (r^2 = |g|^2 / f^2,
+    ``stored_pair_terms``: the same weights to the rounding of g); no columns: from the
+    positions."""
     per = periodic_lengths(period)  # None or a tuple: see pair_offset
     eps2 = MORRIS_EPS * h * h
+    stored = ff_g.shape[1] != 0
     for i in prange(x.shape[0]):
         xi0 = x[i, 0]
         xi1 = x[i, 1]
@@ -300,11 +371,19 @@ def laplacian_assemble(x, rho, mu, xb, ff_start, ff_idx, ff_f, fb_start, fb_idx,
         rho_i = rho[i]
         s_i = scale[i]
         acc = 0.0
-        for s in range(np.uint64(ff_start[i]), np.uint64(ff_start[i + 1])):
-            j = np.uint64(ff_idx[s])
-            w = morris_pair_weight(xi0, xi1, xi2, s_i, mu_i, rho_i, x, scale, mu, rho, j, m, ff_f, s, per, eps2)
-            weight[s] = w
-            acc += w
+        if stored:
+            for s in range(np.uint64(ff_start[i]), np.uint64(ff_start[i + 1])):
+                j = np.uint64(ff_idx[s])
+                q = stored_pair_terms(ff_f, ff_g, s, eps2)[0]
+                w = 0.5 * (s_i + scale[j]) * m * (mu_i + mu[j]) / (rho_i * rho[j]) * q
+                weight[s] = w
+                acc += w
+        else:
+            for s in range(np.uint64(ff_start[i]), np.uint64(ff_start[i + 1])):
+                j = np.uint64(ff_idx[s])
+                w = morris_pair_weight(xi0, xi1, xi2, s_i, mu_i, rho_i, x, scale, mu, rho, j, m, ff_f, s, per, eps2)
+                weight[s] = w
+                acc += w
         wb = 0.0  # sum_b w_ib beta_ib
         wn = 0.0  # sum_b w_ib (beta_ib - 1)
         nx = 0.0

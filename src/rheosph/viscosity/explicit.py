@@ -49,7 +49,8 @@ def normalise_and_transpose(d, rho, mu, grad, local, rho0, fallback, scale, acc_
     into ``acc_t`` (N, 3) [m/s^2] (``sph.viscous.transpose_stress_accel``)."""
     args = (d.xb, *d.fluid_factor_lists, d.m, d.vol_b, d.h, d.period, rho0, fallback, scale)
     if local and grad is not None:
-        laplacian_local_scale_transpose(d.x, rho, mu, grad, *args, acc_t)
+        laplacian_local_scale_transpose(d.x, rho, mu, grad, d.xb, *d.fluid_gradient_lists, d.m, d.vol_b, d.h, d.period,
+                                        rho0, fallback, scale, acc_t)
     elif local:
         laplacian_local_scale(d.x, rho, *args)
     elif grad is not None:

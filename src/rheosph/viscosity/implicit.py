@@ -149,14 +149,16 @@ class ImplicitViscosity:
         whatever ``shear_rate`` says); with ``divergence`` = ``(fluid_rows, wall_rows)`` also D v
         of the pressure solve, in the same sweep (``sph.viscous.divergence_and_shear_rate``)."""
         if self.shear_rate == "corrected" or grad is not None:
-            args = (d.x, u, rho, d.xb, d.vb, d.wb, *d.fluid_factor_lists, d.m, d.psi_b, d.vol_b, self.wall, d.period,
-                    True, self._gamma[:, 0] if out is None else out, np.zeros((0, 9)) if grad is None else grad,
-                    self.wall_face)
+            head = (d.x, u, rho, d.xb, d.vb, d.wb)
+            tail = (d.m, d.psi_b, d.vol_b, self.wall, d.period, True, self._gamma[:, 0] if out is None else out,
+                    np.zeros((0, 9)) if grad is None else grad, self.wall_face)
             if divergence is None:
-                corrected_shear_rate(*args)
+                corrected_shear_rate(*head, *d.fluid_factor_lists, *tail)
             else:
                 fluid_rows, wall_rows = divergence
-                divergence_and_shear_rate(*args, fluid_rows, d.bf_start, d.bf_idx, d.bf_f, wall_rows)
+                # the step's first sweep: from the stored gradients where the step has them
+                divergence_and_shear_rate(*head, *d.fluid_gradient_lists, *tail, fluid_rows, d.bf_start, d.bf_idx,
+                                          d.bf_f, wall_rows)
             return
         strain_rate(d.x, u, rho, d.xb, *d.fluid_factor_lists, d.m, d.vol_b, self.wall, d.period, self._gamma)
 
@@ -174,7 +176,7 @@ class ImplicitViscosity:
         npairs = d.ff_idx.shape[0]
         if self._weight.shape[0] < npairs:
             self._weight = np.zeros(int(1.25 * npairs) + 16, dtype=np.float32)
-        laplacian_assemble(d.x, rho, mu, d.xb, *d.fluid_factor_lists, d.m, d.psi_b, self.wall, d.h, d.period, dt,
+        laplacian_assemble(d.x, rho, mu, d.xb, *d.fluid_gradient_lists, d.m, d.psi_b, self.wall, d.h, d.period, dt,
                            self._scale, self.wall_face, self._weight, self._wall_coef, self._diag)
 
     def _operator(self, d, u, dt):
