@@ -158,27 +158,23 @@ def test_implicit_matrix_is_symmetric_positive_definite_and_its_diagonal_exact()
     lam = np.linalg.eigvalsh(0.5 * (A + A.T))
     assert lam.min() > 0.0
     print(f"{d.n} particles: eigenvalues of A in [{lam.min():.4f}, {lam.max():.1f}]")
-    # assembled from the pair offsets (the operator's own arithmetic) and from the stored
-    # float32 gradients (the step's way: the same to their rounding)
-    assert d.ff_g.shape[1] == d.ff_idx.shape[0]
-    for lists, tol in ((dataclasses.replace(d, ff_g=None), 1e-12), (d, 1e-6)):
-        diag = np.zeros((d.n, 3))
-        weight, coef = np.zeros(d.ff_idx.shape[0], dtype=np.float32), np.zeros((d.n, 5))
-        laplacian_assemble(d.x, sim.particles.rho, mu, d.xb, *lists.fluid_gradient_lists, d.m, d.psi_b, 1.0, d.h,
-                           d.period, dt, np.full(d.n, sim._stepper.viscosity.scale), sim._stepper.viscosity.wall_face,
-                           weight, coef, diag)
-        np.testing.assert_allclose(diag.ravel(), np.diag(A), rtol=tol)
-        # the stored matrix (float32 pair weights) applied column by column: A to float32 rounding,
-        # and exactly symmetric (w_ij and w_ji are the same float)
-        S = np.zeros_like(A)
-        e, out = np.zeros((d.n, 3)), np.zeros((d.n, 3))
-        for c in range(A.shape[0]):
-            e[:] = 0.0
-            e.flat[c] = 1.0
-            laplacian_apply(e, d.ff_start, d.ff_idx, weight, coef, dt, out)
-            S[:, c] = out.ravel()
-        assert np.abs(S - A).max() <= 1e-6 * np.abs(A).max()
-        assert np.abs(S - S.T).max() <= 1e-12 * np.abs(S).max()
+    diag = np.zeros((d.n, 3))
+    weight, coef = np.zeros(d.ff_idx.shape[0], dtype=np.float32), np.zeros((d.n, 5))
+    laplacian_assemble(d.x, sim.particles.rho, mu, d.xb, *d.fluid_factor_lists, d.m, d.psi_b, 1.0, d.h,
+                       d.period, dt, np.full(d.n, sim._stepper.viscosity.scale), sim._stepper.viscosity.wall_face,
+                       weight, coef, diag)
+    np.testing.assert_allclose(diag.ravel(), np.diag(A), rtol=1e-12)
+    # the stored matrix (float32 pair weights) applied column by column: A to float32 rounding,
+    # and exactly symmetric (w_ij and w_ji are the same float)
+    S = np.zeros_like(A)
+    e, out = np.zeros((d.n, 3)), np.zeros((d.n, 3))
+    for c in range(A.shape[0]):
+        e[:] = 0.0
+        e.flat[c] = 1.0
+        laplacian_apply(e, d.ff_start, d.ff_idx, weight, coef, dt, out)
+        S[:, c] = out.ravel()
+    assert np.abs(S - A).max() <= 1e-6 * np.abs(A).max()
+    assert np.abs(S - S.T).max() <= 1e-12 * np.abs(S).max()
 
 
 def test_implicit_step_damps_a_layer_alternating_velocity():

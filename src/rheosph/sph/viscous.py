@@ -307,7 +307,8 @@ def stored_pair_terms(ff_f, ff_g, s, eps2):
     (``ff_g``, float32) and factor f = dW/r (``ff_f``): q = f r^2 / (r^2 + eps2) [1/m^3], the
     Morris weight's geometric part, and r^2 = |g|^2 / f^2 [m^2], so q = f |g|^2 / (|g|^2 +
     eps2 f^2) without the positions (0 for a pair whose factor is 0: r = h). r^2 and q
-    come out of the rounding of g (float32: 1e-7 relative) and are the same for ij and ji."""
+    come out of the rounding of g (float32: 1e-7 relative) and are the same for ij and ji
+    (``laplacian_local_scale_transpose``)."""
     f = np.float64(ff_f[s])
     g0 = np.float64(ff_g[0, s])
     g1 = np.float64(ff_g[1, s])
@@ -336,8 +337,8 @@ def transpose_stress_finish(acc, i, mu, rho, grad):
 
 
 @njit(**PARALLEL)
-def laplacian_assemble(x, rho, mu, xb, ff_start, ff_idx, ff_f, ff_g, fb_start, fb_idx, fb_f, m, psi_b, wall, h, period,
-                       dt, scale, face, weight, wall_coef, out):
+def laplacian_assemble(x, rho, mu, xb, ff_start, ff_idx, ff_f, fb_start, fb_idx, fb_f, m, psi_b, wall, h, period, dt,
+                       scale, face, weight, wall_coef, out):
     """The implicit matrix A = I - dt L_mu of ``sph.laplacian_viscous_accel`` with static walls,
     stored for ``laplacian_apply``, and its Jacobi diagonal, from the same device functions
     (``sph.operators.morris_pair_weight``, ``morris_wall_weight``):
@@ -356,13 +357,12 @@ def laplacian_assemble(x, rho, mu, xb, ff_start, ff_idx, ff_f, ff_g, fb_start, f
     loads and its arithmetic. Applying A to the solve's first two vectors in this sweep as
     well was slower than ``laplacian_apply_two`` after it (2.2 against 1.1 + 0.8 ms on the
     paper's column, in one process: the extra sums and branches in the pair loop cost more
-    than a second traversal). ``ff_g`` (3, pairs): the fluid pairs' stored gradients, from
-    which the fluid weights then come without the neighbours' positions (r^2 = |g|^2 / f^2,
-    ``stored_pair_terms``: the same weights to the rounding of g); no columns: from the
-    positions."""
+    than a second traversal). The weights come from the pair offsets, not from the stored
+    pair gradients as the sweeps before it do: r^2 = |g|^2 / f^2 made this sweep slower
+    (the paper's column 0.52-0.72 against 0.40-0.55 ms, the 27k viscous dam break 1.21-1.24
+    against 0.88-0.89 ms, docs/performance.md)."""
     per = periodic_lengths(period)  # None or a tuple: see pair_offset
     eps2 = MORRIS_EPS * h * h
-    stored = ff_g.shape[1] != 0
     for i in prange(x.shape[0]):
         xi0 = x[i, 0]
         xi1 = x[i, 1]
@@ -371,19 +371,11 @@ def laplacian_assemble(x, rho, mu, xb, ff_start, ff_idx, ff_f, ff_g, fb_start, f
         rho_i = rho[i]
         s_i = scale[i]
         acc = 0.0
-        if stored:
-            for s in range(np.uint64(ff_start[i]), np.uint64(ff_start[i + 1])):
-                j = np.uint64(ff_idx[s])
-                q = stored_pair_terms(ff_f, ff_g, s, eps2)[0]
-                w = 0.5 * (s_i + scale[j]) * m * (mu_i + mu[j]) / (rho_i * rho[j]) * q
-                weight[s] = w
-                acc += w
-        else:
-            for s in range(np.uint64(ff_start[i]), np.uint64(ff_start[i + 1])):
-                j = np.uint64(ff_idx[s])
-                w = morris_pair_weight(xi0, xi1, xi2, s_i, mu_i, rho_i, x, scale, mu, rho, j, m, ff_f, s, per, eps2)
-                weight[s] = w
-                acc += w
+        for s in range(np.uint64(ff_start[i]), np.uint64(ff_start[i + 1])):
+            j = np.uint64(ff_idx[s])
+            w = morris_pair_weight(xi0, xi1, xi2, s_i, mu_i, rho_i, x, scale, mu, rho, j, m, ff_f, s, per, eps2)
+            weight[s] = w
+            acc += w
         wb = 0.0  # sum_b w_ib beta_ib
         wn = 0.0  # sum_b w_ib (beta_ib - 1)
         nx = 0.0

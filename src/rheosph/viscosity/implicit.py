@@ -176,7 +176,7 @@ class ImplicitViscosity:
         npairs = d.ff_idx.shape[0]
         if self._weight.shape[0] < npairs:
             self._weight = np.zeros(int(1.25 * npairs) + 16, dtype=np.float32)
-        laplacian_assemble(d.x, rho, mu, d.xb, *d.fluid_gradient_lists, d.m, d.psi_b, self.wall, d.h, d.period, dt,
+        laplacian_assemble(d.x, rho, mu, d.xb, *d.fluid_factor_lists, d.m, d.psi_b, self.wall, d.h, d.period, dt,
                            self._scale, self.wall_face, self._weight, self._wall_coef, self._diag)
 
     def _operator(self, d, u, dt):
