@@ -355,7 +355,7 @@ def laplacian_assemble(x, rho, mu, xb, ff_start, ff_idx, ff_f, fb_start, fb_idx,
     in float32; their rounding (1e-7 relative) is far below any CG tolerance. Storing them makes
     each application of A a gather of v_j and one weight per pair instead of the weight's six
     loads and its arithmetic. Applying A to the solve's first two vectors in this sweep as
-    well was slower than ``laplacian_apply_two`` after it (2.2 against 1.1 + 0.8 ms on the
+    well was slower than applying A to them after it (2.2 against 1.1 + 0.8 ms on the
     paper's column, in one process: the extra sums and branches in the pair loop cost more
     than a second traversal). The weights come from the pair offsets, not from the stored
     pair gradients as the sweeps before it do: r^2 = |g|^2 / f^2 made this sweep slower
@@ -428,15 +428,6 @@ def laplacian_apply(u, ff_start, ff_idx, weight, wall_coef, dt, out):
     and one float32 weight per pair."""
     for i in prange(u.shape[0]):
         out[i, 0], out[i, 1], out[i, 2] = _apply_row(u, i, ff_start, ff_idx, weight, wall_coef, dt)
-
-
-@njit(**PARALLEL)
-def laplacian_apply_two(u, v, ff_start, ff_idx, weight, wall_coef, dt, out_u, out_v):
-    """A u into ``out_u`` and A v into ``out_v`` (``laplacian_apply``) in one sweep: the second
-    row finds the pair list and the weights in the cache."""
-    for i in prange(u.shape[0]):
-        out_u[i, 0], out_u[i, 1], out_u[i, 2] = _apply_row(u, i, ff_start, ff_idx, weight, wall_coef, dt)
-        out_v[i, 0], out_v[i, 1], out_v[i, 2] = _apply_row(v, i, ff_start, ff_idx, weight, wall_coef, dt)
 
 
 @njit(**PARALLEL)

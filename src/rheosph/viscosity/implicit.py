@@ -51,7 +51,7 @@ import numpy as np
 
 from ..linalg import combine, conjugate_gradient, dot, residual
 from ..sph import laplacian_viscous_accel, morris_lattice_scale, strain_rate
-from ..sph.viscous import (corrected_shear_rate, divergence_and_shear_rate, laplacian_apply, laplacian_apply_two,
+from ..sph.viscous import (corrected_shear_rate, divergence_and_shear_rate, laplacian_apply,
                            laplacian_assemble)
 from .explicit import normalise_and_transpose, wall_face
 
@@ -140,6 +140,7 @@ class ImplicitViscosity:
             self._p = np.zeros((n, 3))
             self._au = np.zeros((n, 3))
             self._au2 = np.zeros((n, 3))
+            self._rb = np.zeros((n, 3))
             self._wall_coef = np.zeros((n, 5))
             self._n = n
 
@@ -233,7 +234,8 @@ class ImplicitViscosity:
         the last step's viscous acceleration (the warm start u0 = v** + dt a_visc); out, this
         step's. Returns (CG iterations summed over the Picard updates, final residual relative
         to the stopping scale: |b - A v**|, the size of the viscous correction, or
-        ``ROUNDOFF_FLOOR`` |b| / tolerance where that is larger)."""
+        ``ROUNDOFF_FLOOR`` |b| / tolerance where that is larger; where the warm start already
+        met the floor, relative to the floor's scale, which bounds it from above)."""
         n = d.n
         self._scratch(n)
         b, r, p = self._b, self._r, self._p
@@ -281,12 +283,15 @@ class ImplicitViscosity:
             # the scale of the stopping rule: the residual of u = b, |dt a_mu(b)| (+ the deferred part)
             rr = None
             if warm:
-                # A b (the scale) and A u (the start's residual) in one sweep
-                laplacian_apply_two(b, u, d.ff_start, d.ff_idx, self._weight, self._wall_coef, dt, self._au,
-                                    self._au2)
-                rr0 = residual(b, b, self._au, r)
-                if rr0 != 0.0:
-                    rr = residual(b, u, self._au2, r)
+                # the start's residual first: where it already meets the rounding floor, which
+                # every stopping scale allows, the solve ends without A b (its scale)
+                rr = residual(b, u, self._operator(d, u, dt), r)
+                floor = ROUNDOFF_FLOOR * math.sqrt(dot(b, b))
+                if floor > 0.0 and rr <= floor * floor:
+                    rel = math.sqrt(rr) * self.tolerance / floor  # over the floor's scale: at least the true one's
+                    continue
+                laplacian_apply(b, d.ff_start, d.ff_idx, self._weight, self._wall_coef, dt, self._au2)
+                rr0 = residual(b, b, self._au2, self._rb)  # r keeps the start's residual for CG
             else:
                 rr0 = residual(b, b, self._operator(d, b, dt), r)
                 if k == 0:
