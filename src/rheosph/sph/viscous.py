@@ -256,8 +256,8 @@ def laplacian_local_scale_transpose(x, rho, mu, grad, xb, ff_start, ff_idx, ff_f
             for s in range(np.uint64(ff_start[i]), np.uint64(ff_start[i + 1])):
                 j = np.uint64(ff_idx[s])
                 vol = m / rho[j]
-                q, r2, g0, g1, g2 = stored_pair_terms(ff_f, ff_g, s, eps2)
-                acc -= vol * q * r2
+                w4, g0, g1, g2 = stored_pair_terms(ff_f, ff_g, s, eps2)
+                acc -= vol * w4
                 t = transpose_stress_terms(t, mu[j], grad, j, vol * g0, vol * g1, vol * g2)
         else:
             for s in range(np.uint64(ff_start[i]), np.uint64(ff_start[i + 1])):
@@ -303,23 +303,20 @@ def transpose_stress_terms(acc, mu_j, grad, j, gx, gy, gz):
 
 @njit(**DEVICE)
 def stored_pair_terms(ff_f, ff_g, s, eps2):
-    """``(q, r2, g0, g1, g2)`` of the fluid pair in slot s from its stored gradient g = f x_ij
-    (``ff_g``, float32) and factor f = dW/r (``ff_f``): q = f r^2 / (r^2 + eps2) [1/m^3], the
-    Morris weight's geometric part, and r^2 = |g|^2 / f^2 [m^2], so q = f |g|^2 / (|g|^2 +
-    eps2 f^2) without the positions (0 for a pair whose factor is 0: r = h). r^2 and q
-    come out of the rounding of g (float32: 1e-7 relative) and are the same for ij and ji
-    (``laplacian_local_scale_transpose``)."""
+    """``(w4, g0, g1, g2)`` of the fluid pair in slot s from its stored gradient g = f x_ij
+    (``ff_g``, float32) and factor f = dW/r (``ff_f``): w4 = f r^4 / (r^2 + eps2) [1/m], the
+    pair's term of ``laplacian_local_scale`` without V_j (``_scale_pair``), with r^2 = |g|^2 /
+    f^2, so w4 = |g|^4 / (f (|g|^2 + eps2 f^2)) without the positions (0 for a pair whose
+    factor is 0: r = h), and g itself. w4 comes out of the rounding of g (float32: 1e-7
+    relative) and is the same for ij and ji (``laplacian_local_scale_transpose``)."""
     f = np.float64(ff_f[s])
     g0 = np.float64(ff_g[0, s])
     g1 = np.float64(ff_g[1, s])
     g2 = np.float64(ff_g[2, s])
     gg = g0 * g0 + g1 * g1 + g2 * g2
-    ff = f * f
-    den = gg + eps2 * ff
-    ok = ff > 0.0
-    q = f * gg / den if ok else 0.0
-    r2 = gg / ff if ok else 0.0
-    return q, r2, g0, g1, g2
+    den = f * (gg + eps2 * f * f)
+    w4 = gg * gg / den if den != 0.0 else 0.0
+    return w4, g0, g1, g2
 
 
 @njit(**DEVICE)

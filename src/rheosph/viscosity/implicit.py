@@ -140,7 +140,6 @@ class ImplicitViscosity:
             self._p = np.zeros((n, 3))
             self._au = np.zeros((n, 3))
             self._au2 = np.zeros((n, 3))
-            self._rb = np.zeros((n, 3))
             self._wall_coef = np.zeros((n, 5))
             self._n = n
 
@@ -180,11 +179,12 @@ class ImplicitViscosity:
         laplacian_assemble(d.x, rho, mu, d.xb, *d.fluid_factor_lists, d.m, d.psi_b, self.wall, d.h, d.period, dt,
                            self._scale, self.wall_face, self._weight, self._wall_coef, self._diag)
 
-    def _operator(self, d, u, dt):
-        """A u = u - dt a_mu(u) into ``self._au`` (the matrix of the solve, as ``_assemble`` stored
-        it for this ``dt``, applied)."""
-        laplacian_apply(u, d.ff_start, d.ff_idx, self._weight, self._wall_coef, dt, self._au)
-        return self._au
+    def _operator(self, d, u, dt, out=None):
+        """A u = u - dt a_mu(u) into ``out`` (default ``self._au``; the matrix of the solve, as
+        ``_assemble`` stored it for this ``dt``, applied)."""
+        out = self._au if out is None else out
+        laplacian_apply(u, d.ff_start, d.ff_idx, self._weight, self._wall_coef, dt, out)
+        return out
 
     @property
     def gradient_at_start(self) -> bool:
@@ -282,16 +282,17 @@ class ImplicitViscosity:
             self._assemble(d, rho, mu, dt)
             # the scale of the stopping rule: the residual of u = b, |dt a_mu(b)| (+ the deferred part)
             rr = None
+            floor = ROUNDOFF_FLOOR * math.sqrt(dot(b, b))  # the rounding floor of the residual
             if warm:
                 # the start's residual first: where it already meets the rounding floor, which
                 # every stopping scale allows, the solve ends without A b (its scale)
                 rr = residual(b, u, self._operator(d, u, dt), r)
-                floor = ROUNDOFF_FLOOR * math.sqrt(dot(b, b))
                 if floor > 0.0 and rr <= floor * floor:
                     rel = math.sqrt(rr) * self.tolerance / floor  # over the floor's scale: at least the true one's
                     continue
-                laplacian_apply(b, d.ff_start, d.ff_idx, self._weight, self._wall_coef, dt, self._au2)
-                rr0 = residual(b, b, self._au2, self._rb)  # r keeps the start's residual for CG
+                # |b - A b|^2, the residual written over A b itself: r keeps the start's for CG
+                ab = self._operator(d, b, dt, self._au2)
+                rr0 = residual(b, b, ab, ab)
             else:
                 rr0 = residual(b, b, self._operator(d, b, dt), r)
                 if k == 0:
@@ -301,7 +302,7 @@ class ImplicitViscosity:
                     u[:] = b
                 break
             # the stopping scale: the correction, or the rounding floor where that is larger
-            scale = max(math.sqrt(rr0), ROUNDOFF_FLOOR * math.sqrt(dot(b, b)) / self.tolerance)
+            scale = max(math.sqrt(rr0), floor / self.tolerance)
             res = conjugate_gradient(lambda y: self._operator(d, y, dt), b, u, lambda: self._diag, scale,
                                      self.tolerance, self.max_iterations, r, p, rr)
             it, rel = res.iterations, res.relative
