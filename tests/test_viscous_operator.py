@@ -6,8 +6,9 @@
   (1/rho) div(mu (grad v + grad v^T)) as the spacing halves at fixed h / spacing; the
   Morris form alone misses the (grad v)^T term and does not converge.
 * The implicit solve's first sweep of a step (``divergence_and_shear_rate``) gives the same
-  shear rate, gradient and D v (fluid and wall rows) as the kernels that compute each alone,
-  on a dam break with walls and a free surface.
+  shear rate, gradient, D v (fluid and wall rows) and Laplacian normalisation as the kernels
+  that compute each alone, on a dam break with walls and a free surface; the deferred stress
+  from packed rows (``transpose_stress_packed``) the same as from the positions.
 * On a small block with walls, the implicit matrix A = I - dt L_mu is symmetric to round-off
   and positive definite, and one implicit step damps a velocity that alternates between
   particle layers.
@@ -21,8 +22,9 @@ import numpy as np
 from rheosph import Simulation, load_scene
 from rheosph.sph import laplacian_viscous_accel
 from rheosph.sph import divergence_all
-from rheosph.sph.viscous import (corrected_shear_rate, divergence_and_shear_rate, laplacian_apply, laplacian_assemble,
-                                 laplacian_local_scale, laplacian_local_scale_transpose, transpose_stress_accel)
+from rheosph.sph.viscous import (PACKED_COLUMNS, corrected_shear_rate, divergence_and_shear_rate, laplacian_apply,
+                                 laplacian_assemble, laplacian_local_scale, laplacian_local_scale_transpose,
+                                 transpose_stress_accel, transpose_stress_packed)
 
 MU0 = 1000.0  # [Pa s]
 
@@ -72,6 +74,17 @@ def _errors(n):
             np.testing.assert_allclose(fused, tr, rtol=0.0, atol=tol * np.abs(tr).max())
             np.testing.assert_allclose(s_fused, s_alone, rtol=1e-14 if tol < 1e-6 else tol)
             assert np.all(s_alone != 0.5) if interior else np.all(s_alone == 0.5)
+            # the step's first sweep computes the same normalisation (the same sums, in another
+            # vectorised order), and the deferred stress then comes from the packed rows alone
+            s_first, no = np.zeros(d.n), np.zeros(0)
+            divergence_and_shear_rate(d.x, np.zeros_like(x), rho, d.xb, d.vb, d.wb, *lists.fluid_gradient_lists, d.m,
+                                      d.psi_b, d.vol_b, 1.0, d.period, True, np.zeros(d.n), np.zeros((0, 9)), 0.0, no,
+                                      d.bf_start, d.bf_idx, d.bf_f, no, s_first, d.h, rho0, 0.5)
+            np.testing.assert_allclose(s_first, s_fused, rtol=1e-14)
+        packed = np.full_like(x, np.nan)
+        transpose_stress_packed(rho, mu, grad, d.ff_start, d.ff_idx, d.ff_g, d.m, np.zeros((d.n, PACKED_COLUMNS)),
+                                packed)
+        np.testing.assert_allclose(packed, tr, rtol=0.0, atol=1e-6 * np.abs(tr).max())
     ref = np.abs(exact).max()
     return np.abs(lap - exact).max() / ref, np.abs(lap + tr - exact).max() / ref
 
@@ -134,6 +147,10 @@ def test_first_sweep_of_a_step_matches_the_kernels_it_replaces():
     corrected_shear_rate(x, v, rho, d.xb, d.vb, d.wb, *d.fluid_factor_lists, d.m, d.psi_b, d.vol_b, 1.0, d.period, True,
                          gam, grad, face)
     div, div_b = np.zeros(n), np.zeros(nb)
+    # the Laplacian's local normalisation (free-surface rows keep the fallback)
+    rho0, fallback, scale = sim.rho0, 0.5, np.zeros(n)
+    laplacian_local_scale(x, rho, d.xb, *d.fluid_factor_lists, d.m, d.vol_b, d.h, d.period, rho0, fallback, scale)
+    assert np.any(scale == fallback) and np.any(scale != fallback)
     # from the pair factors and positions (the stored float32 gradients give the same to their
     # rounding, tests/test_sph.py)
     by_factors = dataclasses.replace(d, ff_g=None)
@@ -143,11 +160,21 @@ def test_first_sweep_of_a_step_matches_the_kernels_it_replaces():
     # from the pair offsets (the step's first sweep where it stores no gradients): the same
     # sums; from the stored float32 gradients (the step's way): the same to their rounding
     for lists, tol in ((by_factors, 1e-13), (d, 1e-6)):
-        out = [np.zeros(n), np.zeros((n, 9)), np.zeros(n), np.zeros(nb)]
+        out = [np.zeros(n), np.zeros((n, 9)), np.zeros(n), np.zeros(nb), np.zeros(n)]
         divergence_and_shear_rate(x, v, rho, d.xb, d.vb, d.wb, *lists.fluid_gradient_lists, d.m, d.psi_b, d.vol_b, 1.0,
-                                  d.period, True, out[0], out[1], face, out[2], d.bf_start, d.bf_idx, d.bf_f, out[3])
-        for got, ref in zip(out, (gam, grad, div, div_b)):
+                                  d.period, True, out[0], out[1], face, out[2], d.bf_start, d.bf_idx, d.bf_f, out[3],
+                                  out[4], d.h, rho0, fallback)
+        for got, ref in zip(out, (gam, grad, div, div_b, scale)):
             np.testing.assert_allclose(got, ref, rtol=0.0, atol=tol * np.abs(ref).max())
+    # the deferred stress of the solve's sweep after the first one (the step's way, from packed
+    # rows and the stored gradients) against the kernel from the positions, with a viscosity
+    # that varies from particle to particle
+    mu = 1.0 + np.random.default_rng(5).uniform(0.0, 2.0, n)
+    tr, packed = np.zeros((n, 3)), np.full((n, 3), np.nan)
+    transpose_stress_accel(x, rho, mu, grad, d.ff_start, d.ff_idx, d.ff_f, d.m, d.period, tr)
+    transpose_stress_packed(rho, mu, grad, d.ff_start, d.ff_idx, d.ff_g, d.m, np.zeros((n, PACKED_COLUMNS)), packed)
+    assert np.abs(tr).max() > 0.0
+    np.testing.assert_allclose(packed, tr, rtol=0.0, atol=1e-6 * np.abs(tr).max())
 
 
 def test_implicit_matrix_is_symmetric_positive_definite_and_its_diagonal_exact():

@@ -120,7 +120,7 @@ class Discretisation:
         """Fluid-fluid lists with their factors and stored gradients, then the fluid-boundary
         lists with their factors: the order of ``pressure_accel_walls`` and of the implicit
         viscosity's sweeps that read the gradients (``sph.viscous.divergence_and_shear_rate``,
-        ``laplacian_local_scale_transpose``)."""
+        ``laplacian_local_scale_transpose``; ``transpose_stress_packed`` takes ff's alone)."""
         return (self.ff_start, self.ff_idx, self.ff_f, self.ff_g, self.fb_start, self.fb_idx, self.fb_f)
 
     @property

@@ -52,7 +52,7 @@ def corrected_shear_rate(x, v, rho, xb, vb, wb, ff_start, ff_idx, ff_f, fb_start
     """
     divergence_and_shear_rate(x, v, rho, xb, vb, wb, ff_start, ff_idx, ff_f, _NO_GRADIENTS, fb_start, fb_idx, fb_f, m,
                               psi_b, vol_b, wall, period, correct, out, grad, face, _NO_ROWS, _NO_LIST, _NO_PAIRS,
-                              _NO_FACTORS, _NO_ROWS)
+                              _NO_FACTORS, _NO_ROWS, _NO_ROWS, 0.0, 0.0, 0.0)
 
 
 #: the divergence arguments of ``divergence_and_shear_rate`` when only the shear rate is wanted
@@ -65,7 +65,8 @@ _NO_GRADIENTS = np.zeros((3, 0), dtype=np.float32)
 
 @njit(**PARALLEL)
 def divergence_and_shear_rate(x, v, rho, xb, vb, wb, ff_start, ff_idx, ff_f, ff_g, fb_start, fb_idx, fb_f, m, psi_b,
-                              vol_b, wall, period, correct, out, grad, face, div, bf_start, bf_idx, bf_f, div_b):
+                              vol_b, wall, period, correct, out, grad, face, div, bf_start, bf_idx, bf_f, div_b, scale, h,
+                              rho0, fallback):
     """``corrected_shear_rate`` (all arguments the same) and, in the same traversal of the
     pairs, the pressure solve's divergence D v [kg/(m^3 s)] as
     ``sph.wall_pressure.divergence_all`` gives it: the fluid rows into ``div`` (N,; no rows:
@@ -75,10 +76,17 @@ def divergence_and_shear_rate(x, v, rho, xb, vb, wb, ff_start, ff_idx, ff_f, ff_
     column 0.71-0.73 ms against 1.01-1.09 ms for the two kernels, 2 threads). ``ff_g`` (3,
     pairs): the fluid pairs' stored gradients g = f x_ij, from which their terms then come
     without the neighbours' positions (the offset in M's term as x_ij = g / f); no columns:
-    from the factors and positions."""
+    from the factors and positions. ``scale`` (N,; no rows: not computed): also the pair
+    Laplacian's local normalisation s_i of ``laplacian_local_scale`` (support ``h`` [m],
+    ``rho0`` [kg/m^3] and ``fallback`` as there; the same arithmetic as its stored-gradient
+    form in ``laplacian_local_scale_transpose``), which depends on the positions and
+    densities only, so that the sweep after mu is known needs the neighbours' stress alone
+    (``transpose_stress_packed``)."""
     per = periodic_lengths(period)  # None or a tuple: see pair_offset
     rows = div.shape[0] > 0
     stored = ff_g.shape[1] != 0
+    scaled = scale.shape[0] > 0
+    eps2 = MORRIS_EPS * h * h
     for i in prange(x.shape[0]):
         xi0 = x[i, 0]
         xi1 = x[i, 1]
@@ -88,6 +96,7 @@ def divergence_and_shear_rate(x, v, rho, xb, vb, wb, ff_start, ff_idx, ff_f, ff_
         vi2 = v[i, 2]
         acc = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
         d = 0.0
+        sw = 0.0  # the local normalisation's sum
         if stored:
             for s in range(np.uint64(ff_start[i]), np.uint64(ff_start[i + 1])):
                 j = np.uint64(ff_idx[s])
@@ -102,6 +111,8 @@ def divergence_and_shear_rate(x, v, rho, xb, vb, wb, ff_start, ff_idx, ff_f, ff_
                 f = np.float64(ff_f[s])
                 inv = 1.0 / f if f != 0.0 else 0.0  # x_ij = g / f (0 where f is: no term)
                 vol = m / rho[j]
+                if scaled:
+                    sw -= vol * stored_pair_terms(ff_f, ff_g, s, eps2)[0]
                 acc = _gradient_terms(acc, u0, u1, u2, vol * g0, vol * g1, vol * g2, g0 * inv, g1 * inv, g2 * inv)
         else:
             for s in range(np.uint64(ff_start[i]), np.uint64(ff_start[i + 1])):
@@ -113,7 +124,12 @@ def divergence_and_shear_rate(x, v, rho, xb, vb, wb, ff_start, ff_idx, ff_f, ff_
                 f = ff_f[s]
                 if rows:
                     d -= f * (u0 * dx + u1 * dy + u2 * dz)
+                if scaled:
+                    sw = _scale_pair(sw, xi0, xi1, xi2, x, j, m / rho[j], f, per, eps2)
                 acc = _accumulate(acc, u0, u1, u2, m / rho[j] * f, dx, dy, dz)
+        if scaled:
+            scale[i] = fallback if rho[i] < LOCAL_SCALE_MIN_DENSITY * rho0 else \
+                _scale_finish(sw, x, xb, fb_start, fb_idx, fb_f, vol_b, i, per, eps2, fallback)
         if rows:
             div[i] = divergence_wall_pairs(m * d, xi0, xi1, xi2, vi0, vi1, vi2, xb, fb_start, fb_idx, fb_f, psi_b, i,
                                            per)
@@ -239,7 +255,8 @@ def laplacian_local_scale_transpose(x, rho, mu, grad, xb, ff_start, ff_idx, ff_f
                                     vol_b, h, period, rho0, fallback, out, acc_t):
     """``laplacian_local_scale`` into ``out`` and ``transpose_stress_accel`` of ``grad`` (N, 9)
     and ``mu`` into ``acc_t`` (N, 3) [m/s^2] in one traversal of the pairs (the same device
-    functions as those two kernels: the implicit solve's first sweep of a step). ``ff_g``
+    functions as those two kernels: the explicit step's sweep, and the implicit solve's
+    where the step's first sweep did not compute the normalisation). ``ff_g``
     (3, pairs): the fluid pairs' stored gradients, from which the fluid pairs' terms then come
     without the neighbours' positions (``stored_pair_terms``); no columns: from the factors
     and positions."""
@@ -425,6 +442,59 @@ def laplacian_apply(u, ff_start, ff_idx, weight, wall_coef, dt, out):
     and one float32 weight per pair."""
     for i in prange(u.shape[0]):
         out[i, 0], out[i, 1], out[i, 2] = _apply_row(u, i, ff_start, ff_idx, weight, wall_coef, dt)
+
+
+#: the columns of a particle's row in the work array of ``transpose_stress_packed``: the three
+#: rows a of V mu grad v (V mu d v_a / d x_l, l = 0, 1, 2), each followed by V [m^3]
+PACKED_COLUMNS = 12
+
+
+@njit(**PARALLEL)
+def transpose_stress_packed(rho, mu, grad, ff_start, ff_idx, ff_g, m, work, out):
+    """``transpose_stress_accel`` [m/s^2] into ``out`` (N, 3) from the fluid pairs' stored
+    gradients ``ff_g`` (3, pairs; ``within_support``), without the positions: each particle's
+    V_j mu_j grad v_j and V_j are first written into one row of ``work`` (N,
+    ``PACKED_COLUMNS``), and a pair's term is then three rows of four contiguous doubles,
+    sum_a g_a (V mu grad v)_j[a, :] and V_j g, loaded together.
+
+    The pair loop runs until the row's end or an index below 0 (there is none): a loop whose
+    exit depends on loaded data is not vectorised across pairs, so LLVM does not gather the
+    neighbour's ten numbers one lane at a time (ten gathers a pair); the terms of one pair are
+    vectorised instead. On the paper's column (2 threads, one process, medians of 40 calls,
+    interleaved) the sweep with its packing took 0.95-0.99 ms against 1.28-1.50 ms for the
+    same sums vectorised across pairs and 1.60 ms for those over the packed rows."""
+    n = rho.shape[0]
+    for j in prange(n):
+        vol = m / rho[j]
+        vm = vol * mu[j]
+        for a in range(3):
+            work[j, 4 * a] = vm * grad[j, 3 * a]
+            work[j, 4 * a + 1] = vm * grad[j, 3 * a + 1]
+            work[j, 4 * a + 2] = vm * grad[j, 3 * a + 2]
+            work[j, 4 * a + 3] = vol
+    for i in prange(n):
+        y0 = 0.0
+        y1 = 0.0
+        y2 = 0.0
+        z0 = 0.0
+        z1 = 0.0
+        z2 = 0.0
+        s = np.int64(ff_start[i])
+        end = np.int64(ff_start[i + 1])
+        while s < end and ff_idx[s] >= 0:
+            j = ff_idx[s]
+            gx = np.float64(ff_g[0, s])
+            gy = np.float64(ff_g[1, s])
+            gz = np.float64(ff_g[2, s])
+            y0 += gx * work[j, 0] + gy * work[j, 4] + gz * work[j, 8]
+            y1 += gx * work[j, 1] + gy * work[j, 5] + gz * work[j, 9]
+            y2 += gx * work[j, 2] + gy * work[j, 6] + gz * work[j, 10]
+            vol = work[j, 3]
+            z0 += vol * gx
+            z1 += vol * gy
+            z2 += vol * gz
+            s += 1
+        out[i, 0], out[i, 1], out[i, 2] = transpose_stress_finish((y0, y1, y2, z0, z1, z2), i, mu, rho, grad)
 
 
 @njit(**PARALLEL)

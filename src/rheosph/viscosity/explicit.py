@@ -13,7 +13,7 @@ from .._numba import PARALLEL
 from ..rheology.shear import frob6
 from ..sph import laplacian_viscous_accel, morris_lattice_scale, strain_rate
 from ..sph.viscous import (corrected_shear_rate, laplacian_local_scale, laplacian_local_scale_transpose,
-                           transpose_stress_accel)
+                           transpose_stress_accel, transpose_stress_packed)
 
 
 @njit(**PARALLEL)
@@ -40,19 +40,23 @@ def wall_face(wall_velocity, spacing):
     return 0.5 * spacing if wall_velocity == "extrapolated" else 0.0
 
 
-def normalise_and_transpose(d, rho, mu, grad, local, rho0, fallback, scale, acc_t):
+def normalise_and_transpose(d, rho, mu, grad, local, rho0, fallback, scale, acc_t, work=None):
     """The sweeps ahead of the viscous operator, shared by the explicit step and the implicit
     solve, in one traversal of the pairs where both are wanted: with ``local`` the Laplacian's
     local normalisation into ``scale`` (N,) (``sph.viscous.laplacian_local_scale``,
     ``fallback`` at free surfaces; ``rho0`` [kg/m^3] tells them); with a velocity gradient
     ``grad`` (N, 9) [1/s] (None: none) the deferred (grad v)^T acceleration of ``mu`` [Pa s]
-    into ``acc_t`` (N, 3) [m/s^2] (``sph.viscous.transpose_stress_accel``)."""
+    into ``acc_t`` (N, 3) [m/s^2] (``sph.viscous.transpose_stress_accel``; without ``local``,
+    where the step stores its pair gradients and ``work`` (N, ``sph.viscous.PACKED_COLUMNS``)
+    is given, ``transpose_stress_packed``)."""
     args = (d.xb, *d.fluid_factor_lists, d.m, d.vol_b, d.h, d.period, rho0, fallback, scale)
     if local and grad is not None:
         laplacian_local_scale_transpose(d.x, rho, mu, grad, d.xb, *d.fluid_gradient_lists, d.m, d.vol_b, d.h, d.period,
                                         rho0, fallback, scale, acc_t)
     elif local:
         laplacian_local_scale(d.x, rho, *args)
+    elif grad is not None and work is not None and d.ff_g.shape[1] != 0 and work.shape[0] == d.n:
+        transpose_stress_packed(rho, mu, grad, d.ff_start, d.ff_idx, d.ff_g, d.m, work, acc_t)
     elif grad is not None:
         transpose_stress_accel(d.x, rho, mu, grad, d.ff_start, d.ff_idx, d.ff_f, d.m, d.period, acc_t)
 

@@ -14,8 +14,10 @@ acceleration is split as div(sigma) = div(mu grad v) + div(mu grad v^T):
   present arrangement, ``sph.viscous.laplacian_local_scale``), implicit;
 * div(mu grad v^T) (``viscosity.operator = "stress"``, the default): from the previous
   step's corrected velocity gradient, on the right-hand side (deferred;
-  ``sph.viscous.transpose_stress_accel``, computed in the sweep of the local normalisation,
-  ``laplacian_local_scale_transpose``).
+  ``sph.viscous.transpose_stress_accel``). In the step the local normalisation comes from
+  its first sweep (``begin_step``, with the velocity gradient) and this term from one
+  sweep over packed per-particle rows (``transpose_stress_packed``, where the step stores
+  its pair gradients); otherwise both from ``laplacian_local_scale_transpose``.
 
 For the new velocity u the system
 
@@ -51,7 +53,7 @@ import numpy as np
 
 from ..linalg import combine, conjugate_gradient, dot, residual
 from ..sph import laplacian_viscous_accel, morris_lattice_scale, strain_rate
-from ..sph.viscous import (corrected_shear_rate, divergence_and_shear_rate, laplacian_apply,
+from ..sph.viscous import (PACKED_COLUMNS, corrected_shear_rate, divergence_and_shear_rate, laplacian_apply,
                            laplacian_assemble)
 from .explicit import normalise_and_transpose, wall_face
 
@@ -60,6 +62,9 @@ from .explicit import normalise_and_transpose, wall_face
 #: 1e-14 |b| (median over 1000 steps), and the solve made 5 iterations a step to shrink it by
 #: ``tolerance`` (docs/performance.md); a sheared flow's correction is many orders above it
 ROUNDOFF_FLOOR = 1e-12
+
+#: the first sweep's ``scale`` argument when it is not to compute the local normalisation
+_NO_SCALE = np.zeros(0)
 
 
 class ImplicitViscosity:
@@ -105,6 +110,8 @@ class ImplicitViscosity:
         self._n = -1
         self._weight = np.zeros(0, dtype=np.float32)  # the stored pair weights of A (``_assemble``)
         self._begun = False  # ``begin_step`` wrote this step's shear rate (and gradient)
+        self._scaled = False  # ``begin_step`` wrote this step's local normalisation too
+        self._work = np.zeros((0, PACKED_COLUMNS))  # ``transpose_stress_packed``'s rows
 
     #: the solve is implicit: no viscous limit on the step (``time_step_limit``)
     implicit = True
@@ -143,11 +150,12 @@ class ImplicitViscosity:
             self._wall_coef = np.zeros((n, 5))
             self._n = n
 
-    def _strain(self, d, u, rho, grad=None, out=None, divergence=None):
+    def _strain(self, d, u, rho, grad=None, out=None, divergence=None, scale=None):
         """The shear rate of ``u`` into ``out`` (default ``self._gamma``); with ``grad`` (N, 9,
         or no rows) also the corrected velocity gradient (the corrected shear rate is then used
         whatever ``shear_rate`` says); with ``divergence`` = ``(fluid_rows, wall_rows)`` also D v
-        of the pressure solve, in the same sweep (``sph.viscous.divergence_and_shear_rate``)."""
+        of the pressure solve, in the same sweep (``sph.viscous.divergence_and_shear_rate``),
+        and with ``scale`` (N,) there the Laplacian's local normalisation as well."""
         if self.shear_rate == "corrected" or grad is not None:
             head = (d.x, u, rho, d.xb, d.vb, d.wb)
             tail = (d.m, d.psi_b, d.vol_b, self.wall, d.period, True, self._gamma[:, 0] if out is None else out,
@@ -158,7 +166,8 @@ class ImplicitViscosity:
                 fluid_rows, wall_rows = divergence
                 # the step's first sweep: from the stored gradients where the step has them
                 divergence_and_shear_rate(*head, *d.fluid_gradient_lists, *tail, fluid_rows, d.bf_start, d.bf_idx,
-                                          d.bf_f, wall_rows)
+                                          d.bf_f, wall_rows, _NO_SCALE if scale is None else scale, d.h,
+                                          self.rho0, self.scale)
             return
         strain_rate(d.x, u, rho, d.xb, *d.fluid_factor_lists, d.m, d.vol_b, self.wall, d.period, self._gamma)
 
@@ -200,10 +209,14 @@ class ImplicitViscosity:
         ``apply`` then reads (and does not compute again at its end). ``divergence`` =
         ``(fluid_rows, wall_rows)``: also D v of the pressure solve into them, in the same
         sweep (``sph.viscous.divergence_and_shear_rate``; the divergence solve's
-        ``first``)."""
+        ``first``), and with the local normalisation the Laplacian's scale of the step's
+        positions, so that ``apply``'s sweep before the matrix computes the deferred stress
+        alone."""
         grad = grad_v if self.operator == "stress" and grad_v is not None and grad_v.shape[0] == d.n \
             else np.zeros((0, 9))  # no rows: the corrected shear rate alone
-        self._strain(d, v, rho, grad, gamma_dot, divergence)
+        self._scratch(d.n)
+        self._scaled = divergence is not None and self.normalisation == "local"
+        self._strain(d, v, rho, grad, gamma_dot, divergence, self._scale if self._scaled else None)
         self._begun = True
 
     def update_viscosity(self, d, u, rho, mu, gamma_dot):
@@ -262,9 +275,13 @@ class ImplicitViscosity:
                 if k == 0:
                     b[:] = u  # no viscosity: u = v**, and no viscous acceleration
                 break
-            # the local normalisation on the first Picard update only (mu does not enter it)
-            normalise_and_transpose(d, rho, mu, grad_v if stress else None, k == 0 and self.normalisation == "local",
-                                    self.rho0, self.scale, self._scale, self._acc_t)
+            # the local normalisation on the first Picard update only (mu does not enter it),
+            # unless ``begin_step`` computed it in the step's first sweep
+            local = k == 0 and self.normalisation == "local" and not self._scaled
+            if stress and not local and d.ff_g.shape[1] != 0 and self._work.shape[0] != n:
+                self._work = np.zeros((n, PACKED_COLUMNS))
+            normalise_and_transpose(d, rho, mu, grad_v if stress else None, local, self.rho0, self.scale,
+                                    self._scale, self._acc_t, self._work)
             if stress:
                 # the (grad v)^T part, deferred: from the last gradient, on the right-hand side
                 combine(b, self._v0, dt, self._acc_t)
@@ -312,7 +329,7 @@ class ImplicitViscosity:
             # step's (a stepper that calls ``begin_step`` has it computed there, one sweep less)
             self._strain(d, u, rho, grad_v if stress else None)
             gamma_dot[:] = self._gamma[:, 0]
-        self._begun = False
+        self._begun = self._scaled = False
         if a_visc is not None and a_visc.shape[0] == n:
             # the implicit part of the step's viscous acceleration, (u - b) / dt: the next warm start
             combine(a_visc, u, -1.0, b, 1.0 / dt)
