@@ -15,7 +15,7 @@ from numba import njit, prange
 
 from ._numba import DEVICE, PARALLEL, SERIAL
 
-__all__ = ["CGResult", "combine", "conjugate_gradient", "dot", "residual"]
+__all__ = ["CGResult", "add_uniform", "combine", "conjugate_gradient", "dot", "residual"]
 
 
 def _flat(a):
@@ -87,6 +87,22 @@ def combine(out, a, beta, b, scale=1.0):
     parallel pass (``out`` may be ``a`` or ``b``): NumPy's ``out[:] = a; out += beta * b``
     makes three passes and a temporary, about 30 us each on 13,671 particles."""
     _combine(_flat(out), _flat(a), float(beta), _flat(b), float(scale))
+    return out
+
+
+@njit(**PARALLEL)
+def _add_uniform(out, u0, u1, u2):
+    for i in prange(out.shape[0]):
+        out[i, 0] += u0
+        out[i, 1] += u1
+        out[i, 2] += u2
+
+
+def add_uniform(out, u):
+    """out += u for every row of the (N, 3) array ``out``, ``u`` (3,), in one parallel pass:
+    NumPy's broadcast ``out += u`` runs its inner loop over the three entries of a row and
+    took 58 us on 13,671 particles (measured), about 1 % of the paper's column's step."""
+    _add_uniform(out, float(u[0]), float(u[1]), float(u[2]))
     return out
 
 

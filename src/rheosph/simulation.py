@@ -165,14 +165,13 @@ class Simulation:
         bad = (not st.pressure_converged and not st.density_error_avg <= f * pc.eta,
                self.implicit_viscosity and not st.viscosity_residual <= f * vc.tolerance)
         self._unconverged = [n + 1 if b else 0 for n, b in zip(self._unconverged, bad)]
-        for n, limit, what in (
-                (self._unconverged[0], pc.max_unconverged_steps,
-                 f"the pressure projection stopped at pressure.max_iterations = {pc.max_iterations} with a "
-                 f"density error of {st.density_error_avg:.3g}, above {f:g} pressure.eta = {f * pc.eta:g},"),
-                (self._unconverged[1], vc.max_unconverged_steps,
-                 f"the viscosity solve stopped with a residual of {st.viscosity_residual:.3g}, above {f:g} "
-                 f"viscosity.tolerance = {f * vc.tolerance:g},")):
-            if limit and n >= limit:
+        for k, (n, limit) in enumerate(zip(self._unconverged, (pc.max_unconverged_steps, vc.max_unconverged_steps))):
+            if limit and n >= limit:  # the message is formatted only here (a step's cost otherwise)
+                what = (f"the pressure projection stopped at pressure.max_iterations = {pc.max_iterations} with a "
+                        f"density error of {st.density_error_avg:.3g}, above {f:g} pressure.eta = {f * pc.eta:g},"
+                        if k == 0 else
+                        f"the viscosity solve stopped with a residual of {st.viscosity_residual:.3g}, above {f:g} "
+                        f"viscosity.tolerance = {f * vc.tolerance:g},")
                 raise SimulationError(st.step, t0, f"{what} for {n} steps in a row (*.max_unconverged_steps = "
                                       f"{limit}): the solver does not converge at this time step")
 

@@ -15,7 +15,7 @@ import numpy as np
 
 from .diagnostics import StepStats, check_particles, kinetic_energy
 from .errors import SimulationError
-from .linalg import combine
+from .linalg import add_uniform, combine
 from .neighbors import NeighborList
 from .sph import Discretisation, density_alpha_walls, within_support
 
@@ -27,6 +27,9 @@ from .sph import Discretisation, density_alpha_walls, within_support
 #: 290 a particle) would break the budget of 1 KB a particle at 1M particles, and the sweeps
 #: use the factors dW/r and the positions
 GRADIENT_PAIRS = (64 << 20) // 12
+#: the same budget when each pair also stores its geometric Morris weight (16 bytes a pair,
+#: about 175,000 fluid particles; a viscosity solver with ``pair_weights`` asks for them)
+WEIGHTED_PAIRS = (64 << 20) // 16
 
 
 def cfl_time_step(v: np.ndarray, spacing: float, cfl: float, dt_min: float, dt_max: float,
@@ -216,9 +219,12 @@ class Stepper:
         gsum)``: the step's :class:`~rheosph.sph.Discretisation` and the fluid-fluid sums of
         the density and of alpha, made in the same pass as the pairs within h."""
         verlet, fb, bf, active = self.search.update(state.x)
+        weights = bool(getattr(self.viscosity, "pair_weights", False))
         start, idx, ff_f, rho, gsum, ff_g = within_support(state.x, verlet.start, verlet.idx, self.m, self.h,
                                                            self.W, self.dW, self.period, exact=self.search.exact,
-                                                           self_pair=False, gradient_pairs=GRADIENT_PAIRS)
+                                                           self_pair=False,
+                                                           gradient_pairs=WEIGHTED_PAIRS if weights else GRADIENT_PAIRS,
+                                                           morris_weights=weights)
         b = self.boundary
         d = Discretisation.build(state.x, b.x[active], NeighborList(start, idx), fb, bf, self.m, b.psi[active],
                                  b.volume[active], self.h, self.dW, self.period, active, ff_f, vb=b.v[active],
@@ -302,7 +308,7 @@ class Stepper:
             self.pressure.prepare(d, state.rho, self.rho0)
         with timer("pressure"):
             div_it = self.divergence_free(d, state, dt)
-            state.v += dt * self.accel  # v* = v + dt a_ext (Eq. 11)
+            add_uniform(state.v, dt * self.accel)  # v* = v + dt a_ext (Eq. 11)
             proj = self.project(d, state, dt)
         with timer("viscosity"):  # Sec. 5: v** -> v(t + dt)
             vis_it, vis_res = self.viscosity.apply(d, state.v, state.rho, state.mu, state.gamma_dot, dt,

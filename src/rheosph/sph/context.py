@@ -39,9 +39,11 @@ class Discretisation:
     ff_f, fb_f, bf_f : float32 arrays, one per slot of the three lists
         Kernel-gradient factors dW(r)/r [1/m^5] of the pairs (``grad_factors``):
         gradW_ij = factor * x_ij.
-    ff_g : (3, pairs) float32
+    ff_g : (3, pairs) or (4, pairs) float32
         The fluid pairs' kernel gradients gradW_ij [1/m^4] (``within_support``), which the
         pressure solve's sweeps read instead of the factor and the neighbour's position;
+        a fourth row, where the step asked for it, holds the pairs' geometric Morris weights
+        f r^2 / (r^2 + MORRIS_EPS h^2) [1/m^3] (the implicit viscosity's matrix assembly);
         (3, 0), the default: not stored (the sweeps use the factors).
     active : (Nb,) int64
         Index of each of these boundary particles in the full ``BoundaryState``

@@ -240,10 +240,14 @@ def _support_sums(x, start, idx, m, h, W, dW, period, rho_self, out_f, out_g, rh
     """Gradient factors (``out_f``, indexed like ``idx``), rho_i and the alpha sums of the
     pairs of the lists, all of them within the support; ``rho_self`` [kg/m^3] is added to
     every rho_i (m W(0) for lists without the self pair, else 0). ``out_g`` (3, pairs)
-    float32: also the gradients gradW_ij [1/m^4] themselves; with no columns, not."""
+    float32: also the gradients gradW_ij [1/m^4] themselves; with no columns, not; (4,
+    pairs): and in the fourth row the pair's geometric weight in the Morris Laplacian, f r^2 /
+    (r^2 + MORRIS_EPS h^2) [1/m^3] (``morris_pair_weight``)."""
     per = periodic_lengths(period)  # None or a tuple: see pair_offset
     c = kernel_coefficients(W, dW, h)  # once per pass: no branch on the kernel per pair
     store = out_g.shape[1] != 0
+    weighed = out_g.shape[0] > 3
+    eps2 = MORRIS_EPS * h * h
     for i in prange(x.shape[0]):
         r_i = rho_self
         gx = 0.0
@@ -262,6 +266,8 @@ def _support_sums(x, start, idx, m, h, W, dW, period, rho_self, out_f, out_g, rh
                 out_g[0, s] = f * dx
                 out_g[1, s] = f * dy
                 out_g[2, s] = f * dz
+                if weighed:
+                    out_g[3, s] = f * r2 / (r2 + eps2)
             r_i += m * w
             mf = m * f
             gx += mf * dx
@@ -275,7 +281,8 @@ def _support_sums(x, start, idx, m, h, W, dW, period, rho_self, out_f, out_g, rh
         gsum[i, 3] = sq
 
 
-def within_support(x, start, idx, m, h, W, dW, period, exact=False, self_pair=True, gradient_pairs=0):
+def within_support(x, start, idx, m, h, W, dW, period, exact=False, self_pair=True, gradient_pairs=0,
+                   morris_weights=False):
     """Keep the pairs of the CSR lists ``(start, idx)`` (fluid-fluid, e.g. Verlet lists with
     a skin) that lie within the support ``h`` [m] now, with their gradient factors, and the
     fluid part of the density in the same pass.
@@ -285,7 +292,10 @@ def within_support(x, start, idx, m, h, W, dW, period, exact=False, self_pair=Tr
     sum_j m W_ij [kg/m^3]; (N,4) sums (sum_j m gradW_ij, sum_j |m gradW_ij|^2) that
     ``density_alpha_walls`` completes into rho_i and alpha_i with the wall terms; and the
     kept pairs' kernel gradients gradW_ij = factor x_ij [1/m^4], (3, pairs) float32, when
-    there are at most ``gradient_pairs`` kept pairs (else (3, 0): not stored).
+    there are at most ``gradient_pairs`` kept pairs (else (3, 0): not stored); with
+    ``morris_weights`` a fourth row holds each pair's geometric weight in the Morris
+    Laplacian, f r^2 / (r^2 + MORRIS_EPS h^2) [1/m^3] (the implicit viscosity's matrix
+    assembly then gathers no positions, ``sph.viscous.laplacian_assemble``).
 
     ``exact``: the lists hold only pairs within h already (a search at radius h, which
     applies the same test r^2 < h^2); they are returned as they are and the filtering
@@ -308,7 +318,8 @@ def within_support(x, start, idx, m, h, W, dW, period, exact=False, self_pair=Tr
         _support_filter(start, idx, kept, out_start, out_idx)
         del kept
     f = np.empty(out_idx.shape[0], dtype=np.float32)
-    g = np.empty((3, out_idx.shape[0] if out_idx.shape[0] <= gradient_pairs else 0), dtype=np.float32)
+    g = np.empty((4 if morris_weights else 3, out_idx.shape[0] if out_idx.shape[0] <= gradient_pairs else 0),
+                 dtype=np.float32)
     rho_self = 0.0 if self_pair else float(m) * kernel_value(W, 0.0, float(h))
     _support_sums(x, out_start, out_idx, float(m), float(h), W, dW, period, rho_self, f, g, rho, gsum)
     return out_start, out_idx, f, rho, gsum, g

@@ -81,11 +81,13 @@ def divergence_and_shear_rate(x, v, rho, xb, vb, wb, ff_start, ff_idx, ff_f, ff_
     ``rho0`` [kg/m^3] and ``fallback`` as there; the same arithmetic as its stored-gradient
     form in ``laplacian_local_scale_transpose``), which depends on the positions and
     densities only, so that the sweep after mu is known needs the neighbours' stress alone
-    (``transpose_stress_packed``)."""
+    (``transpose_stress_packed``); from the stored gradients' fourth row, the pairs'
+    geometric Morris weights, where ``ff_g`` has one (``within_support``)."""
     per = periodic_lengths(period)  # None or a tuple: see pair_offset
     rows = div.shape[0] > 0
     stored = ff_g.shape[1] != 0
     scaled = scale.shape[0] > 0
+    weighed = ff_g.shape[0] > 3
     eps2 = MORRIS_EPS * h * h
     for i in prange(x.shape[0]):
         xi0 = x[i, 0]
@@ -112,7 +114,10 @@ def divergence_and_shear_rate(x, v, rho, xb, vb, wb, ff_start, ff_idx, ff_f, ff_
                 inv = 1.0 / f if f != 0.0 else 0.0  # x_ij = g / f (0 where f is: no term)
                 vol = m / rho[j]
                 if scaled:
-                    sw -= vol * stored_pair_terms(ff_f, ff_g, s, eps2)[0]
+                    # laplacian_local_scale's term f r^4 / (r^2 + eps2), r^2 = |g|^2 / f^2
+                    r2 = (g0 * g0 + g1 * g1 + g2 * g2) * inv * inv
+                    wg = np.float64(ff_g[3, s]) if weighed else f * r2 / (r2 + eps2)
+                    sw -= vol * wg * r2
                 acc = _gradient_terms(acc, u0, u1, u2, vol * g0, vol * g1, vol * g2, g0 * inv, g1 * inv, g2 * inv)
         else:
             for s in range(np.uint64(ff_start[i]), np.uint64(ff_start[i + 1])):
@@ -352,7 +357,7 @@ def transpose_stress_finish(acc, i, mu, rho, grad):
 
 @njit(**PARALLEL)
 def laplacian_assemble(x, rho, mu, xb, ff_start, ff_idx, ff_f, fb_start, fb_idx, fb_f, m, psi_b, wall, h, period, dt,
-                       scale, face, weight, wall_coef, out):
+                       scale, face, weight, wall_coef, out, pair_w):
     """The implicit matrix A = I - dt L_mu of ``sph.laplacian_viscous_accel`` with static walls,
     stored for ``laplacian_apply``, and its Jacobi diagonal, from the same device functions
     (``sph.operators.morris_pair_weight``, ``morris_wall_weight``):
@@ -371,12 +376,16 @@ def laplacian_assemble(x, rho, mu, xb, ff_start, ff_idx, ff_f, fb_start, fb_idx,
     loads and its arithmetic. Applying A to the solve's first two vectors in this sweep as
     well was slower than applying A to them after it (2.2 against 1.1 + 0.8 ms on the
     paper's column, in one process: the extra sums and branches in the pair loop cost more
-    than a second traversal). The weights come from the pair offsets, not from the stored
-    pair gradients as the sweeps before it do: r^2 = |g|^2 / f^2 made this sweep slower
-    (the paper's column 0.52-0.72 against 0.40-0.55 ms, the 27k viscous dam break 1.21-1.24
-    against 0.88-0.89 ms, docs/performance.md)."""
+    than a second traversal). ``pair_w`` (float32, per fluid pair slot; no rows: not given):
+    the pairs' geometric weights f r^2 / (r^2 + eps2), stored with their gradients
+    (``within_support``), which then replace the pair offsets and the division
+    (``morris_pair_weight``'s arithmetic otherwise): the sweep gathers no neighbour position.
+    (Computing r^2 = |g|^2 / f^2 from the stored gradients in this sweep itself was slower
+    than the positions: the paper's column 0.52-0.72 against 0.40-0.55 ms, the 27k viscous
+    dam break 1.21-1.24 against 0.88-0.89 ms, docs/performance.md.)"""
     per = periodic_lengths(period)  # None or a tuple: see pair_offset
     eps2 = MORRIS_EPS * h * h
+    given = pair_w.shape[0] > 0
     for i in prange(x.shape[0]):
         xi0 = x[i, 0]
         xi1 = x[i, 1]
@@ -385,11 +394,19 @@ def laplacian_assemble(x, rho, mu, xb, ff_start, ff_idx, ff_f, fb_start, fb_idx,
         rho_i = rho[i]
         s_i = scale[i]
         acc = 0.0
-        for s in range(np.uint64(ff_start[i]), np.uint64(ff_start[i + 1])):
-            j = np.uint64(ff_idx[s])
-            w = morris_pair_weight(xi0, xi1, xi2, s_i, mu_i, rho_i, x, scale, mu, rho, j, m, ff_f, s, per, eps2)
-            weight[s] = w
-            acc += w
+        if given:
+            for s in range(np.uint64(ff_start[i]), np.uint64(ff_start[i + 1])):
+                j = np.uint64(ff_idx[s])
+                # morris_pair_weight's product, its geometry given (symmetric in i and j)
+                w = 0.5 * (s_i + scale[j]) * m * (mu_i + mu[j]) / (rho_i * rho[j]) * np.float64(pair_w[s])
+                weight[s] = w
+                acc += w
+        else:
+            for s in range(np.uint64(ff_start[i]), np.uint64(ff_start[i + 1])):
+                j = np.uint64(ff_idx[s])
+                w = morris_pair_weight(xi0, xi1, xi2, s_i, mu_i, rho_i, x, scale, mu, rho, j, m, ff_f, s, per, eps2)
+                weight[s] = w
+                acc += w
         wb = 0.0  # sum_b w_ib beta_ib
         wn = 0.0  # sum_b w_ib (beta_ib - 1)
         nx = 0.0

@@ -65,6 +65,8 @@ ROUNDOFF_FLOOR = 1e-12
 
 #: the first sweep's ``scale`` argument when it is not to compute the local normalisation
 _NO_SCALE = np.zeros(0)
+#: ``laplacian_assemble``'s ``pair_w`` where the step stores no geometric weights
+_NO_WEIGHTS = np.zeros(0, dtype=np.float32)
 
 
 class ImplicitViscosity:
@@ -115,6 +117,10 @@ class ImplicitViscosity:
 
     #: the solve is implicit: no viscous limit on the step (``time_step_limit``)
     implicit = True
+    #: the step stores each fluid pair's geometric Morris weight with its kernel gradient
+    #: (``sph.within_support``), from which ``_assemble`` builds the matrix without the
+    #: neighbours' positions and divisions
+    pair_weights = True
 
     @classmethod
     def from_config(cls, cfg, material, spacing, h, kernel):
@@ -181,12 +187,14 @@ class ImplicitViscosity:
 
     def _assemble(self, d, rho, mu, dt):
         """A = I - dt L_mu (static walls) stored for ``_operator``, and diag(A), CG's
-        preconditioner, into ``self._diag`` (``sph.viscous.laplacian_assemble``)."""
+        preconditioner, into ``self._diag`` (``sph.viscous.laplacian_assemble``; from the
+        pairs' geometric weights where the step stores them, ``d.ff_g``'s fourth row)."""
         npairs = d.ff_idx.shape[0]
         if self._weight.shape[0] < npairs:
             self._weight = np.zeros(int(1.25 * npairs) + 16, dtype=np.float32)
         laplacian_assemble(d.x, rho, mu, d.xb, *d.fluid_factor_lists, d.m, d.psi_b, self.wall, d.h, d.period, dt,
-                           self._scale, self.wall_face, self._weight, self._wall_coef, self._diag)
+                           self._scale, self.wall_face, self._weight, self._wall_coef, self._diag,
+                           d.ff_g[3] if d.ff_g.shape[0] > 3 else _NO_WEIGHTS)
 
     def _operator(self, d, u, dt, out=None):
         """A u = u - dt a_mu(u) into ``out`` (default ``self._au``; the matrix of the solve, as
