@@ -185,42 +185,32 @@ def test_implicit_matrix_is_symmetric_positive_definite_and_its_diagonal_exact()
     lam = np.linalg.eigvalsh(0.5 * (A + A.T))
     assert lam.min() > 0.0
     print(f"{d.n} particles: eigenvalues of A in [{lam.min():.4f}, {lam.max():.1f}]")
-    diag = np.zeros((d.n, 3))
-    weight, coef = np.zeros(d.ff_idx.shape[0], dtype=np.float32), np.zeros((d.n, 5))
-    laplacian_assemble(d.x, sim.particles.rho, mu, d.xb, *d.fluid_factor_lists, d.m, d.psi_b, 1.0, d.h,
-                       d.period, dt, np.full(d.n, sim._stepper.viscosity.scale), sim._stepper.viscosity.wall_face,
-                       weight, coef, diag, np.zeros(0, dtype=np.float32))
-    np.testing.assert_allclose(diag.ravel(), np.diag(A), rtol=1e-12)
-    # the stored matrix (float32 pair weights) applied column by column: A to float32 rounding,
-    # and exactly symmetric (w_ij and w_ji are the same float)
-    S = np.zeros_like(A)
-    e, out = np.zeros((d.n, 3)), np.zeros((d.n, 3))
-    for c in range(A.shape[0]):
-        e[:] = 0.0
-        e.flat[c] = 1.0
-        laplacian_apply(e, d.ff_start, d.ff_idx, weight, coef, dt, out)
-        S[:, c] = out.ravel()
-    assert np.abs(S - A).max() <= 1e-6 * np.abs(A).max()
-    assert np.abs(S - S.T).max() <= 1e-12 * np.abs(S).max()
-    # the step's way: the pairs' geometric weights stored with their gradients (the fourth row
-    # of ff_g, within_support), no positions in the assembly; the same matrix to float32
-    # rounding, and as symmetric
+    stored = {}
+    # the stored matrix (float32 pair weights) from the pair offsets, and the step's way: from
+    # the pairs' geometric weights stored with their gradients (the fourth row of ff_g,
+    # within_support), no positions in the assembly
     assert sim._stepper.viscosity.pair_weights and d.ff_g.shape == (4, d.ff_idx.shape[0])
-    n, pair_w = d.n, d.ff_g[3]
-    weight2, coef2, diag2 = np.zeros_like(weight), np.zeros_like(coef), np.zeros_like(diag)
-    laplacian_assemble(d.x, sim.particles.rho, mu, d.xb, *d.fluid_factor_lists, d.m, d.psi_b, 1.0, d.h,
-                       d.period, dt, np.full(n, sim._stepper.viscosity.scale), sim._stepper.viscosity.wall_face,
-                       weight2, coef2, diag2, pair_w)
-    np.testing.assert_allclose(weight2, weight, rtol=1e-6)
-    np.testing.assert_array_equal(coef2, coef)  # the wall part is the same code
-    np.testing.assert_allclose(diag2, diag, rtol=1e-6)  # the geometric weights are float32
-    for c in range(A.shape[0]):
-        e[:] = 0.0
-        e.flat[c] = 1.0
-        laplacian_apply(e, d.ff_start, d.ff_idx, weight2, coef2, dt, out)
-        S[:, c] = out.ravel()
-    assert np.abs(S - A).max() <= 1e-6 * np.abs(A).max()
-    assert np.abs(S - S.T).max() <= 1e-12 * np.abs(S).max()
+    for name, pair_w in (("offsets", np.zeros(0, dtype=np.float32)), ("weights", d.ff_g[3])):
+        weight, coef, diag = np.zeros(d.ff_idx.shape[0], dtype=np.float32), np.zeros((d.n, 5)), np.zeros((d.n, 3))
+        laplacian_assemble(d.x, sim.particles.rho, mu, d.xb, *d.fluid_factor_lists, d.m, d.psi_b, 1.0, d.h,
+                           d.period, dt, np.full(d.n, sim._stepper.viscosity.scale), sim._stepper.viscosity.wall_face,
+                           weight, coef, diag, pair_w)
+        # applied column by column: A to float32 rounding, and exactly symmetric (w_ij and w_ji
+        # are the same float)
+        S = np.zeros_like(A)
+        e, out = np.zeros((d.n, 3)), np.zeros((d.n, 3))
+        for c in range(A.shape[0]):
+            e[:] = 0.0
+            e.flat[c] = 1.0
+            laplacian_apply(e, d.ff_start, d.ff_idx, weight, coef, dt, out)
+            S[:, c] = out.ravel()
+        assert np.abs(S - A).max() <= 1e-6 * np.abs(A).max()
+        assert np.abs(S - S.T).max() <= 1e-12 * np.abs(S).max()
+        stored[name] = weight, coef, diag
+    np.testing.assert_allclose(stored["offsets"][2].ravel(), np.diag(A), rtol=1e-12)  # the exact diagonal
+    np.testing.assert_allclose(stored["weights"][0], stored["offsets"][0], rtol=1e-6)
+    np.testing.assert_array_equal(stored["weights"][1], stored["offsets"][1])  # the wall part: the same code
+    np.testing.assert_allclose(stored["weights"][2], stored["offsets"][2], rtol=1e-6)  # the weights are float32
 
 
 def test_implicit_step_damps_a_layer_alternating_velocity():
