@@ -33,14 +33,10 @@ import numpy as np
 from numba import njit, types
 from numba.extending import intrinsic
 
-from ._numba import CALLED
+from ._numba import DEVICE
 
 #: rows a thread takes at a time (about 20 a thread per loop on the paper's column)
 CHUNK = 256
-
-# The two helpers are left to LLVM to inline (``CALLED``): Numba's own inlining of them into
-# each of the nine kernels made a fresh install's first step of the implicit column take
-# several seconds longer to compile (docs/performance.md, "Start-up")
 
 
 @intrinsic
@@ -56,7 +52,7 @@ def _fetch_add(typingctx, counter, increment):
     return sig, codegen
 
 
-@njit(**CALLED)
+@njit(**DEVICE)
 def next_rows(counter, n):
     """(first, end) of the next ``CHUNK`` rows of n to compute, first >= end when none is
     left (``counter``: a fresh int64 array of one element, shared by the loop's threads)."""
@@ -64,7 +60,7 @@ def next_rows(counter, n):
     return first, min(first + CHUNK, n)
 
 
-@njit(**CALLED)
+@njit(**DEVICE)
 def chunks(n):
     """The number of chunks of ``CHUNK`` rows in n rows."""
     return (n + CHUNK - 1) // CHUNK
