@@ -12,7 +12,7 @@ SRC = Path(__file__).resolve().parents[1] / "src" / "rheosph"
 
 #: bottom to top; a module may import from its own layer and the layers below it
 LAYERS = [
-    {"_numba", "_parallel", "errors", "state", "linalg", "threads"},
+    {"_numba", "errors", "state", "linalg", "threads"},
     {"kernels", "rheology", "neighbors", "diagnostics"},
     {"sph"},
     {"boundary", "pressure", "viscosity", "probes"},

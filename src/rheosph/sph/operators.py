@@ -13,7 +13,6 @@ from numba.core import types
 from numba.extending import overload
 
 from .._numba import DEVICE, DEVICE_OVERLOAD, PARALLEL
-from .._parallel import chunks, next_rows
 from ..kernels import kernel_coefficients, kernel_derivative, kernel_pair, kernel_value
 
 
@@ -208,22 +207,17 @@ def _support_counts(x, start, idx, h, period, kept):
     h2 = h * h
     counts = np.empty(n + 1, dtype=np.int64)
     counts[0] = 0
-    counter = np.zeros(1, dtype=np.int64)  # rows handed out in chunks as threads finish (_parallel)
-    for _t in prange(chunks(n)):
-        row0, row1 = next_rows(counter, n)
-        while row0 < row1:
-            for i in range(row0, row1):
-                c = 0
-                xi0 = x[i, 0]
-                xi1 = x[i, 1]
-                xi2 = x[i, 2]
-                for s in range(np.uint64(start[i]), np.uint64(start[i + 1])):
-                    dx, dy, dz = pair_offset(xi0, xi1, xi2, x, np.uint64(idx[s]), per)
-                    inside = dx * dx + dy * dy + dz * dz < h2
-                    kept[s] = inside
-                    c += inside
-                counts[i + 1] = c
-            row0, row1 = next_rows(counter, n)
+    for i in prange(n):
+        c = 0
+        xi0 = x[i, 0]
+        xi1 = x[i, 1]
+        xi2 = x[i, 2]
+        for s in range(np.uint64(start[i]), np.uint64(start[i + 1])):
+            dx, dy, dz = pair_offset(xi0, xi1, xi2, x, np.uint64(idx[s]), per)
+            inside = dx * dx + dy * dy + dz * dz < h2
+            kept[s] = inside
+            c += inside
+        counts[i + 1] = c
     return np.cumsum(counts)
 
 
@@ -232,19 +226,13 @@ def _support_filter(start, idx, kept, out_start, out_idx):
     """Copy the pairs marked in ``kept`` to ``out_idx`` at ``out_start``. Branch-free: each
     pair is written to the row's next free slot, which advances only for a kept pair (about
     one pair in four of a Verlet list is not, too irregular to predict)."""
-    n_rows = out_start.shape[0] - 1
-    counter = np.zeros(1, dtype=np.int64)  # rows handed out in chunks as threads finish (_parallel)
-    for _t in prange(chunks(n_rows)):
-        row0, row1 = next_rows(counter, n_rows)
-        while row0 < row1:
-            for i in range(row0, row1):
-                q = out_start[i]
-                end = out_start[i + 1]  # never write past the row: the next one may be another thread's
-                for s in range(np.uint64(start[i]), np.uint64(start[i + 1])):
-                    if q < end:
-                        out_idx[q] = idx[s]
-                    q += kept[s]
-            row0, row1 = next_rows(counter, n_rows)
+    for i in prange(out_start.shape[0] - 1):
+        q = out_start[i]
+        end = out_start[i + 1]  # never write past the row: the next one may be another thread's
+        for s in range(np.uint64(start[i]), np.uint64(start[i + 1])):
+            if q < end:
+                out_idx[q] = idx[s]
+            q += kept[s]
 
 
 @njit(**PARALLEL)
@@ -260,42 +248,37 @@ def _support_sums(x, start, idx, m, h, W, dW, period, rho_self, out_f, out_g, rh
     store = out_g.shape[1] != 0
     weighed = out_g.shape[0] > 3
     eps2 = MORRIS_EPS * h * h
-    counter = np.zeros(1, dtype=np.int64)  # rows handed out in chunks as threads finish (_parallel)
-    for _t in prange(chunks(x.shape[0])):
-        row0, row1 = next_rows(counter, x.shape[0])
-        while row0 < row1:
-            for i in range(row0, row1):
-                r_i = rho_self
-                gx = 0.0
-                gy = 0.0
-                gz = 0.0
-                sq = 0.0
-                xi0 = x[i, 0]  # held in registers: the stores to out_f may alias x for all Numba knows
-                xi1 = x[i, 1]
-                xi2 = x[i, 2]
-                for s in range(np.uint64(start[i]), np.uint64(start[i + 1])):
-                    dx, dy, dz = pair_offset(xi0, xi1, xi2, x, np.uint64(idx[s]), per)
-                    r2 = dx * dx + dy * dy + dz * dz
-                    w, f = _pair_terms(c, math.sqrt(r2), h)
-                    out_f[s] = f
-                    if store:
-                        out_g[0, s] = f * dx
-                        out_g[1, s] = f * dy
-                        out_g[2, s] = f * dz
-                        if weighed:
-                            out_g[3, s] = f * r2 / (r2 + eps2)
-                    r_i += m * w
-                    mf = m * f
-                    gx += mf * dx
-                    gy += mf * dy
-                    gz += mf * dz
-                    sq += mf * mf * r2
-                rho[i] = r_i
-                gsum[i, 0] = gx
-                gsum[i, 1] = gy
-                gsum[i, 2] = gz
-                gsum[i, 3] = sq
-            row0, row1 = next_rows(counter, x.shape[0])
+    for i in prange(x.shape[0]):
+        r_i = rho_self
+        gx = 0.0
+        gy = 0.0
+        gz = 0.0
+        sq = 0.0
+        xi0 = x[i, 0]  # held in registers: the stores to out_f may alias x for all Numba knows
+        xi1 = x[i, 1]
+        xi2 = x[i, 2]
+        for s in range(np.uint64(start[i]), np.uint64(start[i + 1])):
+            dx, dy, dz = pair_offset(xi0, xi1, xi2, x, np.uint64(idx[s]), per)
+            r2 = dx * dx + dy * dy + dz * dz
+            w, f = _pair_terms(c, math.sqrt(r2), h)
+            out_f[s] = f
+            if store:
+                out_g[0, s] = f * dx
+                out_g[1, s] = f * dy
+                out_g[2, s] = f * dz
+                if weighed:
+                    out_g[3, s] = f * r2 / (r2 + eps2)
+            r_i += m * w
+            mf = m * f
+            gx += mf * dx
+            gy += mf * dy
+            gz += mf * dz
+            sq += mf * mf * r2
+        rho[i] = r_i
+        gsum[i, 0] = gx
+        gsum[i, 1] = gy
+        gsum[i, 2] = gz
+        gsum[i, 3] = sq
 
 
 def within_support(x, start, idx, m, h, W, dW, period, exact=False, self_pair=True, gradient_pairs=0,

@@ -8,7 +8,6 @@ import numpy as np
 from numba import njit, prange
 
 from .._numba import DEVICE, PARALLEL
-from .._parallel import chunks, next_rows
 from .operators import (MORRIS_EPS, morris_pair_weight, morris_wall_weight, pair_offset, periodic_lengths,
                         strain_norm, strain_of_gradient, wall_beta, wall_frame, wall_relative_velocity)
 from .wall_pressure import divergence_wall_pairs, divergence_wall_row
@@ -90,64 +89,58 @@ def divergence_and_shear_rate(x, v, rho, xb, vb, wb, ff_start, ff_idx, ff_f, ff_
     scaled = scale.shape[0] > 0
     weighed = ff_g.shape[0] > 3
     eps2 = MORRIS_EPS * h * h
-    counter = np.zeros(1, dtype=np.int64)  # rows handed out in chunks as threads finish (_parallel)
-    for _t in prange(chunks(x.shape[0])):
-        row0, row1 = next_rows(counter, x.shape[0])
-        while row0 < row1:
-            for i in range(row0, row1):
-                xi0 = x[i, 0]
-                xi1 = x[i, 1]
-                xi2 = x[i, 2]
-                vi0 = v[i, 0]
-                vi1 = v[i, 1]
-                vi2 = v[i, 2]
-                acc = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-                d = 0.0
-                sw = 0.0  # the local normalisation's sum
-                if stored:
-                    for s in range(np.uint64(ff_start[i]), np.uint64(ff_start[i + 1])):
-                        j = np.uint64(ff_idx[s])
-                        u0 = v[j, 0] - vi0
-                        u1 = v[j, 1] - vi1
-                        u2 = v[j, 2] - vi2
-                        g0 = np.float64(ff_g[0, s])
-                        g1 = np.float64(ff_g[1, s])
-                        g2 = np.float64(ff_g[2, s])
-                        if rows:
-                            d -= u0 * g0 + u1 * g1 + u2 * g2
-                        f = np.float64(ff_f[s])
-                        inv = 1.0 / f if f != 0.0 else 0.0  # x_ij = g / f (0 where f is: no term)
-                        vol = m / rho[j]
-                        if scaled:
-                            # laplacian_local_scale's term f r^4 / (r^2 + eps2), r^2 = |g|^2 / f^2
-                            r2 = (g0 * g0 + g1 * g1 + g2 * g2) * inv * inv
-                            wg = np.float64(ff_g[3, s]) if weighed else f * r2 / (r2 + eps2)
-                            sw -= vol * wg * r2
-                        acc = _gradient_terms(acc, u0, u1, u2, vol * g0, vol * g1, vol * g2, g0 * inv, g1 * inv,
-                                              g2 * inv)
-                else:
-                    for s in range(np.uint64(ff_start[i]), np.uint64(ff_start[i + 1])):
-                        j = np.uint64(ff_idx[s])
-                        dx, dy, dz = pair_offset(xi0, xi1, xi2, x, j, per)
-                        u0 = v[j, 0] - vi0
-                        u1 = v[j, 1] - vi1
-                        u2 = v[j, 2] - vi2
-                        f = ff_f[s]
-                        if rows:
-                            d -= f * (u0 * dx + u1 * dy + u2 * dz)
-                        if scaled:
-                            sw = _scale_pair(sw, xi0, xi1, xi2, x, j, m / rho[j], f, per, eps2)
-                        acc = _accumulate(acc, u0, u1, u2, m / rho[j] * f, dx, dy, dz)
-                if scaled:
-                    scale[i] = fallback if rho[i] < LOCAL_SCALE_MIN_DENSITY * rho0 else \
-                        _scale_finish(sw, x, xb, fb_start, fb_idx, fb_f, vol_b, i, per, eps2, fallback)
+    for i in prange(x.shape[0]):
+        xi0 = x[i, 0]
+        xi1 = x[i, 1]
+        xi2 = x[i, 2]
+        vi0 = v[i, 0]
+        vi1 = v[i, 1]
+        vi2 = v[i, 2]
+        acc = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+        d = 0.0
+        sw = 0.0  # the local normalisation's sum
+        if stored:
+            for s in range(np.uint64(ff_start[i]), np.uint64(ff_start[i + 1])):
+                j = np.uint64(ff_idx[s])
+                u0 = v[j, 0] - vi0
+                u1 = v[j, 1] - vi1
+                u2 = v[j, 2] - vi2
+                g0 = np.float64(ff_g[0, s])
+                g1 = np.float64(ff_g[1, s])
+                g2 = np.float64(ff_g[2, s])
                 if rows:
-                    div[i] = divergence_wall_pairs(m * d, xi0, xi1, xi2, vi0, vi1, vi2, xb, fb_start, fb_idx, fb_f,
-                                                   psi_b, i, per)
-                acc = _wall_gradient_sums(acc, i, xi0, xi1, xi2, vi0, vi1, vi2, xb, vb, wb, fb_start, fb_idx, fb_f,
-                                          psi_b, vol_b, wall, per, face)
-                out[i] = _gradient_finish(acc, i, correct, grad)
-            row0, row1 = next_rows(counter, x.shape[0])
+                    d -= u0 * g0 + u1 * g1 + u2 * g2
+                f = np.float64(ff_f[s])
+                inv = 1.0 / f if f != 0.0 else 0.0  # x_ij = g / f (0 where f is: no term)
+                vol = m / rho[j]
+                if scaled:
+                    # laplacian_local_scale's term f r^4 / (r^2 + eps2), r^2 = |g|^2 / f^2
+                    r2 = (g0 * g0 + g1 * g1 + g2 * g2) * inv * inv
+                    wg = np.float64(ff_g[3, s]) if weighed else f * r2 / (r2 + eps2)
+                    sw -= vol * wg * r2
+                acc = _gradient_terms(acc, u0, u1, u2, vol * g0, vol * g1, vol * g2, g0 * inv, g1 * inv, g2 * inv)
+        else:
+            for s in range(np.uint64(ff_start[i]), np.uint64(ff_start[i + 1])):
+                j = np.uint64(ff_idx[s])
+                dx, dy, dz = pair_offset(xi0, xi1, xi2, x, j, per)
+                u0 = v[j, 0] - vi0
+                u1 = v[j, 1] - vi1
+                u2 = v[j, 2] - vi2
+                f = ff_f[s]
+                if rows:
+                    d -= f * (u0 * dx + u1 * dy + u2 * dz)
+                if scaled:
+                    sw = _scale_pair(sw, xi0, xi1, xi2, x, j, m / rho[j], f, per, eps2)
+                acc = _accumulate(acc, u0, u1, u2, m / rho[j] * f, dx, dy, dz)
+        if scaled:
+            scale[i] = fallback if rho[i] < LOCAL_SCALE_MIN_DENSITY * rho0 else \
+                _scale_finish(sw, x, xb, fb_start, fb_idx, fb_f, vol_b, i, per, eps2, fallback)
+        if rows:
+            div[i] = divergence_wall_pairs(m * d, xi0, xi1, xi2, vi0, vi1, vi2, xb, fb_start, fb_idx, fb_f, psi_b, i,
+                                           per)
+        acc = _wall_gradient_sums(acc, i, xi0, xi1, xi2, vi0, vi1, vi2, xb, vb, wb, fb_start, fb_idx, fb_f, psi_b,
+                                  vol_b, wall, per, face)
+        out[i] = _gradient_finish(acc, i, correct, grad)
     for b in prange(div_b.shape[0]):
         div_b[b] = divergence_wall_row(x, v, xb, bf_start, bf_idx, bf_f, m, b, per)
 
@@ -393,54 +386,48 @@ def laplacian_assemble(x, rho, mu, xb, ff_start, ff_idx, ff_f, fb_start, fb_idx,
     per = periodic_lengths(period)  # None or a tuple: see pair_offset
     eps2 = MORRIS_EPS * h * h
     given = pair_w.shape[0] > 0
-    counter = np.zeros(1, dtype=np.int64)  # rows handed out in chunks as threads finish (_parallel)
-    for _t in prange(chunks(x.shape[0])):
-        row0, row1 = next_rows(counter, x.shape[0])
-        while row0 < row1:
-            for i in range(row0, row1):
-                xi0 = x[i, 0]
-                xi1 = x[i, 1]
-                xi2 = x[i, 2]
-                mu_i = mu[i]
-                rho_i = rho[i]
-                s_i = scale[i]
-                acc = 0.0
-                if given:
-                    for s in range(np.uint64(ff_start[i]), np.uint64(ff_start[i + 1])):
-                        j = np.uint64(ff_idx[s])
-                        # morris_pair_weight's product, its geometry given (symmetric in i and j)
-                        w = 0.5 * (s_i + scale[j]) * m * (mu_i + mu[j]) / (rho_i * rho[j]) * np.float64(pair_w[s])
-                        weight[s] = w
-                        acc += w
-                else:
-                    for s in range(np.uint64(ff_start[i]), np.uint64(ff_start[i + 1])):
-                        j = np.uint64(ff_idx[s])
-                        w = morris_pair_weight(xi0, xi1, xi2, s_i, mu_i, rho_i, x, scale, mu, rho, j, m, ff_f, s, per,
-                                               eps2)
-                        weight[s] = w
-                        acc += w
-                wb = 0.0  # sum_b w_ib beta_ib
-                wn = 0.0  # sum_b w_ib (beta_ib - 1)
-                nx = 0.0
-                ny = 0.0
-                nz = 0.0
-                if wall != 0.0 and fb_start[i + 1] > fb_start[i]:
-                    nx, ny, nz, d_i = wall_frame(xi0, xi1, xi2, xb, fb_start, fb_idx, fb_f, psi_b, i, per, face)
-                    for s in range(np.uint64(fb_start[i]), np.uint64(fb_start[i + 1])):
-                        w, dx, dy, dz = morris_wall_weight(xi0, xi1, xi2, s_i, mu_i, rho_i, xb, psi_b,
-                                                           np.uint64(fb_idx[s]), wall, fb_f, s, per, eps2)
-                        beta = wall_beta(dx, dy, dz, nx, ny, nz, d_i)
-                        wb += w * beta
-                        wn += w * (beta - 1.0)
-                wall_coef[i, 0] = wb
-                wall_coef[i, 1] = wn
-                wall_coef[i, 2] = nx
-                wall_coef[i, 3] = ny
-                wall_coef[i, 4] = nz
-                out[i, 0] = 1.0 - dt * (acc + wb - wn * nx * nx)
-                out[i, 1] = 1.0 - dt * (acc + wb - wn * ny * ny)
-                out[i, 2] = 1.0 - dt * (acc + wb - wn * nz * nz)
-            row0, row1 = next_rows(counter, x.shape[0])
+    for i in prange(x.shape[0]):
+        xi0 = x[i, 0]
+        xi1 = x[i, 1]
+        xi2 = x[i, 2]
+        mu_i = mu[i]
+        rho_i = rho[i]
+        s_i = scale[i]
+        acc = 0.0
+        if given:
+            for s in range(np.uint64(ff_start[i]), np.uint64(ff_start[i + 1])):
+                j = np.uint64(ff_idx[s])
+                # morris_pair_weight's product, its geometry given (symmetric in i and j)
+                w = 0.5 * (s_i + scale[j]) * m * (mu_i + mu[j]) / (rho_i * rho[j]) * np.float64(pair_w[s])
+                weight[s] = w
+                acc += w
+        else:
+            for s in range(np.uint64(ff_start[i]), np.uint64(ff_start[i + 1])):
+                j = np.uint64(ff_idx[s])
+                w = morris_pair_weight(xi0, xi1, xi2, s_i, mu_i, rho_i, x, scale, mu, rho, j, m, ff_f, s, per, eps2)
+                weight[s] = w
+                acc += w
+        wb = 0.0  # sum_b w_ib beta_ib
+        wn = 0.0  # sum_b w_ib (beta_ib - 1)
+        nx = 0.0
+        ny = 0.0
+        nz = 0.0
+        if wall != 0.0 and fb_start[i + 1] > fb_start[i]:
+            nx, ny, nz, d_i = wall_frame(xi0, xi1, xi2, xb, fb_start, fb_idx, fb_f, psi_b, i, per, face)
+            for s in range(np.uint64(fb_start[i]), np.uint64(fb_start[i + 1])):
+                w, dx, dy, dz = morris_wall_weight(xi0, xi1, xi2, s_i, mu_i, rho_i, xb, psi_b, np.uint64(fb_idx[s]),
+                                                   wall, fb_f, s, per, eps2)
+                beta = wall_beta(dx, dy, dz, nx, ny, nz, d_i)
+                wb += w * beta
+                wn += w * (beta - 1.0)
+        wall_coef[i, 0] = wb
+        wall_coef[i, 1] = wn
+        wall_coef[i, 2] = nx
+        wall_coef[i, 3] = ny
+        wall_coef[i, 4] = nz
+        out[i, 0] = 1.0 - dt * (acc + wb - wn * nx * nx)
+        out[i, 1] = 1.0 - dt * (acc + wb - wn * ny * ny)
+        out[i, 2] = 1.0 - dt * (acc + wb - wn * nz * nz)
 
 
 @njit(**DEVICE)
@@ -470,13 +457,8 @@ def laplacian_apply(u, ff_start, ff_idx, weight, wall_coef, dt, out):
     stored (``weight``, ``wall_coef``): a_i = sum_j w_ij (u_i - u_j) + WB u_i - WN (u_i . n) n,
     the same operator as ``sph.laplacian_viscous_accel`` with static walls, at a gather of u_j
     and one float32 weight per pair."""
-    counter = np.zeros(1, dtype=np.int64)  # rows handed out in chunks as threads finish (_parallel)
-    for _t in prange(chunks(u.shape[0])):
-        row0, row1 = next_rows(counter, u.shape[0])
-        while row0 < row1:
-            for i in range(row0, row1):
-                out[i, 0], out[i, 1], out[i, 2] = _apply_row(u, i, ff_start, ff_idx, weight, wall_coef, dt)
-            row0, row1 = next_rows(counter, u.shape[0])
+    for i in prange(u.shape[0]):
+        out[i, 0], out[i, 1], out[i, 2] = _apply_row(u, i, ff_start, ff_idx, weight, wall_coef, dt)
 
 
 #: the columns of a particle's row in the work array of ``transpose_stress_packed``: the three
@@ -507,34 +489,29 @@ def transpose_stress_packed(rho, mu, grad, ff_start, ff_idx, ff_g, m, work, out)
             work[j, 4 * a + 1] = vm * grad[j, 3 * a + 1]
             work[j, 4 * a + 2] = vm * grad[j, 3 * a + 2]
             work[j, 4 * a + 3] = vol
-    counter = np.zeros(1, dtype=np.int64)  # rows handed out in chunks as threads finish (_parallel)
-    for _t in prange(chunks(n)):
-        row0, row1 = next_rows(counter, n)
-        while row0 < row1:
-            for i in range(row0, row1):
-                y0 = 0.0
-                y1 = 0.0
-                y2 = 0.0
-                z0 = 0.0
-                z1 = 0.0
-                z2 = 0.0
-                s = np.int64(ff_start[i])
-                end = np.int64(ff_start[i + 1])
-                while s < end and ff_idx[s] >= 0:
-                    j = ff_idx[s]
-                    gx = np.float64(ff_g[0, s])
-                    gy = np.float64(ff_g[1, s])
-                    gz = np.float64(ff_g[2, s])
-                    y0 += gx * work[j, 0] + gy * work[j, 4] + gz * work[j, 8]
-                    y1 += gx * work[j, 1] + gy * work[j, 5] + gz * work[j, 9]
-                    y2 += gx * work[j, 2] + gy * work[j, 6] + gz * work[j, 10]
-                    vol = work[j, 3]
-                    z0 += vol * gx
-                    z1 += vol * gy
-                    z2 += vol * gz
-                    s += 1
-                out[i, 0], out[i, 1], out[i, 2] = transpose_stress_finish((y0, y1, y2, z0, z1, z2), i, mu, rho, grad)
-            row0, row1 = next_rows(counter, n)
+    for i in prange(n):
+        y0 = 0.0
+        y1 = 0.0
+        y2 = 0.0
+        z0 = 0.0
+        z1 = 0.0
+        z2 = 0.0
+        s = np.int64(ff_start[i])
+        end = np.int64(ff_start[i + 1])
+        while s < end and ff_idx[s] >= 0:
+            j = ff_idx[s]
+            gx = np.float64(ff_g[0, s])
+            gy = np.float64(ff_g[1, s])
+            gz = np.float64(ff_g[2, s])
+            y0 += gx * work[j, 0] + gy * work[j, 4] + gz * work[j, 8]
+            y1 += gx * work[j, 1] + gy * work[j, 5] + gz * work[j, 9]
+            y2 += gx * work[j, 2] + gy * work[j, 6] + gz * work[j, 10]
+            vol = work[j, 3]
+            z0 += vol * gx
+            z1 += vol * gy
+            z2 += vol * gz
+            s += 1
+        out[i, 0], out[i, 1], out[i, 2] = transpose_stress_finish((y0, y1, y2, z0, z1, z2), i, mu, rho, grad)
 
 
 @njit(**PARALLEL)

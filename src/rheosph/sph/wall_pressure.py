@@ -26,7 +26,6 @@ import numpy as np
 from numba import njit, prange
 
 from .._numba import DEVICE, PARALLEL
-from .._parallel import chunks, next_rows
 from ..kernels import kernel_coefficients, kernel_pair
 from .operators import _grad_factor, pair_offset, pair_vector, periodic_lengths
 
@@ -43,31 +42,25 @@ def divergence_all(x, v, xb, ff_start, ff_idx, ff_f, ff_g, fb_start, fb_idx, fb_
     per = periodic_lengths(period)  # None or a tuple: see pair_offset
     n = x.shape[0]
     stored = ff_g.shape[1] != 0
-    counter = np.zeros(1, dtype=np.int64)  # rows handed out in chunks as threads finish (_parallel)
-    for _t in prange(chunks(n)):
-        row0, row1 = next_rows(counter, n)
-        while row0 < row1:
-            for i in range(row0, row1):
-                acc = 0.0
-                xi0 = x[i, 0]
-                xi1 = x[i, 1]
-                xi2 = x[i, 2]
-                vi0 = v[i, 0]
-                vi1 = v[i, 1]
-                vi2 = v[i, 2]
-                if stored:
-                    for s in range(np.uint64(ff_start[i]), np.uint64(ff_start[i + 1])):
-                        j = np.uint64(ff_idx[s])
-                        acc += (vi0 - v[j, 0]) * ff_g[0, s] + (vi1 - v[j, 1]) * ff_g[1, s] \
-                            + (vi2 - v[j, 2]) * ff_g[2, s]
-                else:
-                    for s in range(np.uint64(ff_start[i]), np.uint64(ff_start[i + 1])):
-                        j = np.uint64(ff_idx[s])
-                        dx, dy, dz = pair_offset(xi0, xi1, xi2, x, j, per)
-                        acc += ff_f[s] * ((vi0 - v[j, 0]) * dx + (vi1 - v[j, 1]) * dy + (vi2 - v[j, 2]) * dz)
-                out_f[i] = divergence_wall_pairs(m * acc, xi0, xi1, xi2, vi0, vi1, vi2, xb, fb_start, fb_idx, fb_f,
-                                                 psi_b, i, per)
-            row0, row1 = next_rows(counter, n)
+    for i in prange(n):
+        acc = 0.0
+        xi0 = x[i, 0]
+        xi1 = x[i, 1]
+        xi2 = x[i, 2]
+        vi0 = v[i, 0]
+        vi1 = v[i, 1]
+        vi2 = v[i, 2]
+        if stored:
+            for s in range(np.uint64(ff_start[i]), np.uint64(ff_start[i + 1])):
+                j = np.uint64(ff_idx[s])
+                acc += (vi0 - v[j, 0]) * ff_g[0, s] + (vi1 - v[j, 1]) * ff_g[1, s] + (vi2 - v[j, 2]) * ff_g[2, s]
+        else:
+            for s in range(np.uint64(ff_start[i]), np.uint64(ff_start[i + 1])):
+                j = np.uint64(ff_idx[s])
+                dx, dy, dz = pair_offset(xi0, xi1, xi2, x, j, per)
+                acc += ff_f[s] * ((vi0 - v[j, 0]) * dx + (vi1 - v[j, 1]) * dy + (vi2 - v[j, 2]) * dz)
+        out_f[i] = divergence_wall_pairs(m * acc, xi0, xi1, xi2, vi0, vi1, vi2, xb, fb_start, fb_idx, fb_f, psi_b,
+                                         i, per)
     for b in prange(xb.shape[0]):
         out_b[b] = divergence_wall_row(x, v, xb, bf_start, bf_idx, bf_f, m, b, per)
 
@@ -132,48 +125,43 @@ def pressure_accel_walls(x, pi_f, pi_b, xb, ff_start, ff_idx, ff_f, ff_g, fb_sta
     per = periodic_lengths(period)  # None or a tuple: see pair_offset
     n = x.shape[0]
     stored = ff_g.shape[1] != 0
-    counter = np.zeros(1, dtype=np.int64)  # rows handed out in chunks as threads finish (_parallel)
-    for _t in prange(chunks(n)):
-        row0, row1 = next_rows(counter, n)
-        while row0 < row1:
-            for k in range(row0, row1):
-                pk = pi_f[k]
-                xk0 = x[k, 0]
-                xk1 = x[k, 1]
-                xk2 = x[k, 2]
-                ax = 0.0
-                ay = 0.0
-                az = 0.0
-                if stored:
-                    for s in range(np.uint64(ff_start[k]), np.uint64(ff_start[k + 1])):
-                        f = -m * (pk + pi_f[np.uint64(ff_idx[s])])
-                        ax += f * ff_g[0, s]
-                        ay += f * ff_g[1, s]
-                        az += f * ff_g[2, s]
-                else:
-                    for s in range(np.uint64(ff_start[k]), np.uint64(ff_start[k + 1])):
-                        j = np.uint64(ff_idx[s])
-                        dx, dy, dz = pair_offset(xk0, xk1, xk2, x, j, per)
-                        f = -m * (pk + pi_f[j]) * ff_f[s]
-                        ax += f * dx
-                        ay += f * dy
-                        az += f * dz
-                for s in range(np.uint64(fb_start[k]), np.uint64(fb_start[k + 1])):
-                    b = np.uint64(fb_idx[s])
-                    dx, dy, dz = pair_offset(xk0, xk1, xk2, xb, b, per)
-                    f = -(psi_b[b] * pk + m * pi_b[b]) * fb_f[s]
-                    ax += f * dx
-                    ay += f * dy
-                    az += f * dz
-                if accumulate:
-                    out[k, 0] += scale * ax
-                    out[k, 1] += scale * ay
-                    out[k, 2] += scale * az
-                else:
-                    out[k, 0] = scale * ax
-                    out[k, 1] = scale * ay
-                    out[k, 2] = scale * az
-            row0, row1 = next_rows(counter, n)
+    for k in prange(n):
+        pk = pi_f[k]
+        xk0 = x[k, 0]
+        xk1 = x[k, 1]
+        xk2 = x[k, 2]
+        ax = 0.0
+        ay = 0.0
+        az = 0.0
+        if stored:
+            for s in range(np.uint64(ff_start[k]), np.uint64(ff_start[k + 1])):
+                f = -m * (pk + pi_f[np.uint64(ff_idx[s])])
+                ax += f * ff_g[0, s]
+                ay += f * ff_g[1, s]
+                az += f * ff_g[2, s]
+        else:
+            for s in range(np.uint64(ff_start[k]), np.uint64(ff_start[k + 1])):
+                j = np.uint64(ff_idx[s])
+                dx, dy, dz = pair_offset(xk0, xk1, xk2, x, j, per)
+                f = -m * (pk + pi_f[j]) * ff_f[s]
+                ax += f * dx
+                ay += f * dy
+                az += f * dz
+        for s in range(np.uint64(fb_start[k]), np.uint64(fb_start[k + 1])):
+            b = np.uint64(fb_idx[s])
+            dx, dy, dz = pair_offset(xk0, xk1, xk2, xb, b, per)
+            f = -(psi_b[b] * pk + m * pi_b[b]) * fb_f[s]
+            ax += f * dx
+            ay += f * dy
+            az += f * dz
+        if accumulate:
+            out[k, 0] += scale * ax
+            out[k, 1] += scale * ay
+            out[k, 2] += scale * az
+        else:
+            out[k, 0] = scale * ax
+            out[k, 1] = scale * ay
+            out[k, 2] = scale * az
 
 
 @njit(**PARALLEL)
