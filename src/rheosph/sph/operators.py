@@ -597,7 +597,15 @@ def morris_pair_weight(xi0, xi1, xi2, s_i, mu_i, rho_i, x, scale, mu, rho, j, m,
     mu_j = mu[j]
     rho_j = rho[j]
     f = ff_f[s]
-    return 0.5 * (s_i + s_j) * m * (mu_i + mu_j) / (rho_i * rho_j) * f * r2 / (r2 + eps2)
+    return morris_pair_factor(s_i, s_j, mu_i, mu_j, rho_i, rho_j, m) * f * r2 / (r2 + eps2)
+
+
+@njit(**DEVICE)
+def morris_pair_factor(s_i, s_j, mu_i, mu_j, rho_i, rho_j, m):
+    """(s_i + s_j) / 2 m (mu_i + mu_j) / (rho_i rho_j) [Pa s m^3 / kg]: the part of the Morris
+    pair weight (``morris_pair_weight``) that is not the pair's geometry, the same for ij
+    and ji; ``sph.viscous.laplacian_assemble`` multiplies it by the stored geometric weight."""
+    return 0.5 * (s_i + s_j) * m * (mu_i + mu_j) / (rho_i * rho_j)
 
 
 @njit(**DEVICE)

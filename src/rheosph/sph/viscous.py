@@ -8,8 +8,9 @@ import numpy as np
 from numba import njit, prange
 
 from .._numba import DEVICE, PARALLEL
-from .operators import (MORRIS_EPS, morris_pair_weight, morris_wall_weight, pair_offset, periodic_lengths,
-                        strain_norm, strain_of_gradient, wall_beta, wall_frame, wall_relative_velocity)
+from .operators import (MORRIS_EPS, morris_pair_factor, morris_pair_weight, morris_wall_weight, pair_offset,
+                        periodic_lengths, strain_norm, strain_of_gradient, wall_beta, wall_frame,
+                        wall_relative_velocity)
 from .wall_pressure import divergence_wall_pairs, divergence_wall_row
 
 
@@ -78,8 +79,8 @@ def divergence_and_shear_rate(x, v, rho, xb, vb, wb, ff_start, ff_idx, ff_f, ff_
     without the neighbours' positions (the offset in M's term as x_ij = g / f); no columns:
     from the factors and positions. ``scale`` (N,; no rows: not computed): also the pair
     Laplacian's local normalisation s_i of ``laplacian_local_scale`` (support ``h`` [m],
-    ``rho0`` [kg/m^3] and ``fallback`` as there; the same arithmetic as its stored-gradient
-    form in ``laplacian_local_scale_transpose``), which depends on the positions and
+    ``rho0`` [kg/m^3] and ``fallback`` as there; from the stored gradients, the same sums as
+    ``laplacian_local_scale_transpose``'s to rounding), which depends on the positions and
     densities only, so that the sweep after mu is known needs the neighbours' stress alone
     (``transpose_stress_packed``); from the stored gradients' fourth row, the pairs'
     geometric Morris weights, where ``ff_g`` has one (``within_support``)."""
@@ -397,8 +398,8 @@ def laplacian_assemble(x, rho, mu, xb, ff_start, ff_idx, ff_f, fb_start, fb_idx,
         if given:
             for s in range(np.uint64(ff_start[i]), np.uint64(ff_start[i + 1])):
                 j = np.uint64(ff_idx[s])
-                # morris_pair_weight's product, its geometry given (symmetric in i and j)
-                w = 0.5 * (s_i + scale[j]) * m * (mu_i + mu[j]) / (rho_i * rho[j]) * np.float64(pair_w[s])
+                # morris_pair_weight with its geometry given (symmetric in i and j)
+                w = morris_pair_factor(s_i, scale[j], mu_i, mu[j], rho_i, rho[j], m) * np.float64(pair_w[s])
                 weight[s] = w
                 acc += w
         else:
