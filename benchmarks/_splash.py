@@ -272,6 +272,76 @@ with open(result_path, "w") as f:
 '''
 
 
+# Runs inside the SPlisHSPlasH interpreter for a run in chunks (:func:`start_splash_chunks`):
+# argv = scene, stop_at, output dir, cache, control fd, report fd, steps per chunk. After the
+# first step it writes "ready" to the report pipe and waits; on each "go" from the control
+# pipe it runs that many steps and writes their wall-clock ms per step; on anything else it
+# exits at once (the rest of the run, its log and clean-up skipped).
+_CHUNK_DRIVER = r"""
+import os, sys, time
+import pysplishsplash as sph
+
+scene, stop_at, out_dir, cache, ctl, rep, chunk = sys.argv[1:8]
+ctl = os.fdopen(int(ctl), "r")
+rep = os.fdopen(int(rep), "w", buffering=1)
+chunk = int(chunk)
+base = sph.Exec.SimulatorBase()
+argv = ["splash", "--no-gui", "--stopAt", stop_at, "--output-dir", out_dir, scene]
+base.init(argv + ([] if cache == "cache" else ["--no-cache"]), "rheosph benchmark")
+base.initSimulation()
+state = {"steps": 0, "t": 0.0}
+
+
+def on_step():
+    state["steps"] += 1
+    n = state["steps"]
+    if n > 1 and (n - 1) % chunk != 0:
+        return
+    now = time.perf_counter()
+    rep.write("ready\n" if n == 1 else f"{1e3 * (now - state['t']) / chunk!r}\n")
+    if ctl.readline().strip() != "go":
+        rep.close()
+        os._exit(0)
+    state["t"] = time.perf_counter()
+
+
+base.setTimeStepCB(on_step)
+base.runSimulation()
+rep.write("finished\n")
+"""
+
+
+def start_splash_chunks(scene: dict, stop_at: float, workdir, chunk: int, tag: str, *, threads: int | None = None,
+                        env_extra: dict | None = None):
+    """Start SPlisHSPlasH on ``scene`` in ``workdir`` (up to ``stop_at`` [s]) as a run in
+    chunks of ``chunk`` steps (the protocol of ``_CHUNK_DRIVER``). Returns ``(process,
+    control, report)``: the ``subprocess.Popen`` and the parent's ends of the two pipes
+    (text files: write "go\n" to ``control``, read a line from ``report``). ``threads`` and
+    ``env_extra`` as for :func:`run_splash`; the boundary cache in ``workdir`` is used (and
+    made there if missing); ``tag`` names this run's files there, so that several runs can
+    share a ``workdir`` and its cache."""
+    python = splash_python()
+    env = _run_env(python, threads, env_extra)
+    work = Path(workdir).resolve()
+    work.mkdir(parents=True, exist_ok=True)
+    if not (work / BOX_MESH_FILE).exists():  # a run started before may be reading it now
+        _write_box_mesh(work / BOX_MESH_FILE)
+    scene_path = work / f"scene-{tag}.json"
+    scene_path.write_text(json.dumps(scene, indent=1))
+    driver = work / "_splash_chunk_driver.py"
+    if not driver.exists() or driver.read_text() != _CHUNK_DRIVER:
+        driver.write_text(_CHUNK_DRIVER)
+    ctl_r, ctl_w = os.pipe()
+    rep_r, rep_w = os.pipe()
+    cmd = [python, str(driver), str(scene_path), repr(float(stop_at)), str(work / f"out-{tag}"), "cache", str(ctl_r),
+           str(rep_w), str(int(chunk))]
+    with open(work / f"stdout-{tag}.txt", "w") as so, open(work / f"stderr-{tag}.txt", "w") as se:
+        proc = subprocess.Popen(cmd, cwd=work, env=env, stdout=so, stderr=se, pass_fds=(ctl_r, rep_w))
+    os.close(ctl_r)
+    os.close(rep_w)
+    return proc, os.fdopen(ctl_w, "w", buffering=1), os.fdopen(rep_r, "r")
+
+
 # ----------------------------------------------------------------------------- environment
 
 def splash_python() -> str:
@@ -303,6 +373,20 @@ def splash_env(python: str | None = None) -> dict:
         raise _missing(f"libGLdispatch-*/libGLX-* not found in {libs}.")
     env = dict(os.environ)
     env["LD_PRELOAD"] = ":".join(pre + ([env["LD_PRELOAD"]] if env.get("LD_PRELOAD") else []))
+    return env
+
+
+def _run_env(python: str, threads: int | None, env_extra: dict | None) -> dict:
+    """:func:`splash_env` with ``OMP_NUM_THREADS`` = ``threads`` (None: inherited) and the
+    variables of ``env_extra`` set (a value None removes one)."""
+    env = splash_env(python)
+    if threads is not None:
+        env["OMP_NUM_THREADS"] = str(int(threads))
+    for key, value in (env_extra or {}).items():
+        if value is None:
+            env.pop(key, None)
+        else:
+            env[key] = str(value)
     return env
 
 
@@ -518,14 +602,7 @@ def run_splash(scene: dict, stop_at: float, workdir, *, threads: int | None = No
     * ``log``: everything parsed from the log; ``log_path``, ``workdir``.
     """
     python = splash_python()
-    env = splash_env(python)
-    if threads is not None:
-        env["OMP_NUM_THREADS"] = str(int(threads))
-    for key, value in (env_extra or {}).items():  # None removes the variable
-        if value is None:
-            env.pop(key, None)
-        else:
-            env[key] = str(value)
+    env = _run_env(python, threads, env_extra)
     work = Path(workdir).resolve()
     work.mkdir(parents=True, exist_ok=True)
     out_dir = work / "out"

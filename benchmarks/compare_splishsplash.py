@@ -5,6 +5,7 @@
     python benchmarks/compare_splishsplash.py --scenes dam-visc-110k --steps 40
     python benchmarks/compare_splishsplash.py --json out.json       # also keep the raw runs
     python benchmarks/compare_splishsplash.py --visco-sweep 1e-2 1e-3 1e-4 1e-5 --scenes column-cy
+    python benchmarks/compare_splishsplash.py --scenes column-cy --steps 1001 --interleave 50
 
 SPlisHSPlasH runs from its own virtual environment (see ``_splash.py``; install it with
 ``python3 -m venv /tmp/splash-venv && /tmp/splash-venv/bin/pip install pysplishsplash``).
@@ -52,6 +53,19 @@ Scenes:
   (rheosph's solve, SPlisHSPlasH's Weiler 2018 with viscosityBoundary = nu).
 * ``dam-27k``, ``dam-110k``: the same dam breaks with water (nu = 1e-6 m^2/s, explicit:
   rheosph's pair Laplacian, SPlisHSPlasH's standard viscosity).
+
+``--interleave K`` times the codes chunk by chunk instead of run by run: every
+configuration (rheosph on every core and on 1 thread, each SPlisHSPlasH configuration)
+starts in a process of its own, takes its first step and waits; a round then lets each run
+its next K steps in turn (the order reversed every other round), each timing its own chunk
+(rheosph through ``Simulation.run(max_steps=K)``, SPlisHSPlasH in its time-step callback,
+which blocks on a pipe between chunks). The runs cover steps 2 .. 1 + K * (n - 1) // K of
+the ``--steps`` n, the same stretch of the flow for every code, and the codes are timed
+seconds apart rather than a minute or more: on this project's shared 2-core machines the
+speed moves within minutes (docs/performance.md). It prints the medians over the chunks,
+the ratio of the medians against the fastest SPlisHSPlasH configuration, and the median and
+range of the rounds' own ratios; no per-phase times (SPlisHSPlasH's log is written at its
+exit, which a chunked run skips).
 
 ``--rheosph-visco-sweep TOL ...`` does the same for rheosph alone (1 thread) at each
 ``viscosity.tolerance``, so that each code can be run at the loosest tolerance at which its
@@ -229,6 +243,40 @@ def run_rheosph(spec_name: str, until: float, args, threads=None) -> dict:
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
+def rheosph_chunk_child(spec: dict, until: float, eta: float, viscosity_tolerance, div_min: int, chunk: int,
+                        ctl: int, rep: int) -> None:
+    """A rheosph run in chunks of ``chunk`` steps on the pipes ``ctl`` (read) and ``rep``
+    (write), the protocol of ``_splash._CHUNK_DRIVER``: "ready" after the first step, then
+    for each "go" the wall-clock ms per step of the next ``chunk`` steps (``Simulation.run``
+    with ``max_steps``, as the full runs take them)."""
+    sim = timing_simulation(spec, until, eta, viscosity_tolerance, div_min)
+    sim.step()
+    with os.fdopen(ctl, "r") as c, os.fdopen(rep, "w", buffering=1) as r:
+        r.write("ready\n")
+        while c.readline().strip() == "go":
+            t0 = time.perf_counter()
+            sim.run(until, max_steps=chunk)
+            r.write(f"{1e3 * (time.perf_counter() - t0) / chunk!r}\n")
+
+
+def start_rheosph_chunks(spec_name: str, until: float, args, chunk: int, threads=None):
+    """Start ``rheosph_chunk_child`` in a process of its own: ``(process, control, report)``
+    as ``_splash.start_splash_chunks`` returns them."""
+    env = dict(os.environ)
+    if threads is not None:
+        env["NUMBA_NUM_THREADS"] = str(int(threads))
+    ctl_r, ctl_w = os.pipe()
+    rep_r, rep_w = os.pipe()
+    cmd = [sys.executable, __file__, "--child", spec_name, "--until", repr(until), "--eta", repr(args.eta),
+           "--divergence-min-iterations", str(args.divergence_min_iterations), "--interleave", str(chunk),
+           "--child-fds", f"{ctl_r},{rep_w}"]
+    if args.viscosity_tolerance is not None:
+        cmd += ["--viscosity-tolerance", repr(args.viscosity_tolerance)]
+    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, pass_fds=(ctl_r, rep_w))
+    os.close(ctl_r)
+    os.close(rep_w)
+    return proc, os.fdopen(ctl_w, "w", buffering=1), os.fdopen(rep_r, "r")
+
 def run_splash(spec: dict, until: float, eta: float, visco_max_error: float, workdir: Path, config: dict) -> dict:
     (lo, hi), (flo, fhi) = spec["box"], spec["fluid"]
     scene = _splash.scene_json(lo, hi, flo, fhi, spec["spacing"], spec["dt"], 100.0 * eta, 100.0 * eta,
@@ -381,6 +429,79 @@ def rheosph_visco_sweep(args, names: list) -> int:
     return 0
 
 
+def interleaved(args, names: list, configs: dict) -> int:
+    """Each code in a process of its own, all started first and each paused after every
+    ``--interleave`` steps; a round lets each run one chunk in turn (reversed every other
+    round), so that the codes are timed seconds apart, not minutes: the medians over the
+    chunks, and the median of the rounds' ratios against the fastest configuration."""
+    chunk = args.interleave
+    out = {}
+    for name in names:
+        spec, until = SCENES[name], scene_until(name, args)
+        rounds = max(1, (round(until / spec["dt"]) - 1) // chunk)
+        stop_at = (1 + rounds * chunk + 2) * spec["dt"]  # SPlisHSPlasH must not stop before the last chunk
+        if not args.no_warmup:
+            run_rheosph(name, min(until, 20 * spec["dt"]), args)
+        procs = {"rheosph": start_rheosph_chunks(name, stop_at, args, chunk),
+                 "rheosph-1t": start_rheosph_chunks(name, stop_at, args, chunk, threads=1)}
+        for code, cfg in configs.items():
+            (lo, hi), (flo, fhi) = spec["box"], spec["fluid"]
+            scene = _splash.scene_json(lo, hi, flo, fhi, spec["spacing"], spec["dt"], 100.0 * args.eta,
+                                       100.0 * args.eta, visco_max_error=args.visco_max_error,
+                                       boundary_method=cfg["boundary"], **spec["splash_viscosity"])
+            wd = args.workdir / f"{spec['geometry']}-{code.split('-')[0]}"
+            if not (wd / "Cache").exists():  # the boundary's volume map or samples, built once, not in parallel
+                run_splash(spec, 2 * spec["dt"], args.eta, args.visco_max_error, wd, cfg)
+            procs[code] = _splash.start_splash_chunks(scene, stop_at, wd, chunk, code, threads=cfg["threads"],
+                                                       env_extra=cfg["env"])
+        times = {code: [] for code in procs}
+        try:
+            for code, (proc, _, rep) in procs.items():
+                if rep.readline().strip() != "ready":
+                    raise RuntimeError(f"{code} did not start (exit {proc.wait()})")
+            order = list(procs)
+            for k in range(rounds):
+                for code in (order if k % 2 == 0 else order[::-1]):
+                    _, ctl, rep = procs[code]
+                    ctl.write("go\n")
+                    line = rep.readline().strip()
+                    if not line:
+                        raise RuntimeError(f"{code} stopped in chunk {k + 1}")
+                    times[code].append(float(line))
+                print(f"{name} chunk {k + 1}/{rounds} [ms/step]: "
+                      + ", ".join(f"{c} {times[c][-1]:.1f}" for c in order), file=sys.stderr, flush=True)
+        finally:
+            for proc, ctl, rep in procs.values():
+                try:
+                    ctl.write("end\n")
+                    ctl.close()
+                except OSError:
+                    pass
+                proc.wait()
+                rep.close()
+        splash_names = [c for c in procs if not c.startswith("rheosph")]
+        med = {c: statistics.median(t) for c, t in times.items()}
+        fastest = min(splash_names, key=med.get)
+        per_round = [a / b for a, b in zip(times[fastest], times["rheosph"])]
+        per_round_1t = [a / b for a, b in zip(times[fastest], times["rheosph-1t"])]
+        out[name] = {"chunk_steps": chunk, "rounds": rounds, "ms_per_step": times, "median_ms_per_step": med,
+                     "fastest": fastest, "ratio": med[fastest] / med["rheosph"],
+                     "ratio_1t": med[fastest] / med["rheosph-1t"],
+                     "median_round_ratio": statistics.median(per_round),
+                     "median_round_ratio_1t": statistics.median(per_round_1t)}
+        n = _splash.lattice_count(spec["fluid"][0], spec["fluid"][1], spec["spacing"])
+        print(f"\n{name}: {n:,} fluid particles, {rounds} chunks of {chunk} steps (steps 2-{1 + rounds * chunk}), "
+              "medians over the chunks [ms/step]:")
+        print("| " + " | ".join(order) + " | fastest | ratio | ratio 1t | median of the chunks' ratios | "
+              "their range |")
+        print("|" + "---|" * (len(order) + 5))
+        print("| " + " | ".join(f"{med[c]:.1f}" for c in order)
+              + f" | {fastest} | **{out[name]['ratio']:.2f}** | {out[name]['ratio_1t']:.2f} | "
+              f"{out[name]['median_round_ratio']:.2f} | {min(per_round):.2f}-{max(per_round):.2f} |")
+    if args.json:
+        args.json.write_text(json.dumps({"argv": sys.argv, "interleaved": out}, indent=1))
+    return 0
+
 def _uptime() -> str:
     try:
         return subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip()
@@ -414,8 +535,17 @@ def main(argv=None) -> int:
     ap.add_argument("--workdir", type=Path, default=Path(tempfile.gettempdir()) / "rheosph_vs_splash",
                     help="SPlisHSPlasH's scenes and boundary caches (volume maps are built once per scene)")
     ap.add_argument("--json", type=Path, help="write every run to this file")
+    ap.add_argument("--interleave", type=int, metavar="K",
+                    help="run every code in a process of its own, paused every K steps, and time them chunk "
+                         "by chunk in turn (the steps of --steps or --until; see interleaved())")
     ap.add_argument("--child", help=argparse.SUPPRESS)
+    ap.add_argument("--child-fds", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
+    if args.child and args.child_fds:
+        ctl, rep = (int(f) for f in args.child_fds.split(","))
+        rheosph_chunk_child(SCENES[args.child], args.until, args.eta, args.viscosity_tolerance,
+                            args.divergence_min_iterations, args.interleave, ctl, rep)
+        return 0
     if args.child:
         print(json.dumps(rheosph_child(SCENES[args.child], args.until, args.eta, args.viscosity_tolerance,
                                        args.divergence_min_iterations)))
@@ -433,6 +563,8 @@ def main(argv=None) -> int:
     configs = splash_configs(args.threads)
     if args.splash_configs:
         configs = {k: configs[k] for k in args.splash_configs}
+    if args.interleave:
+        return interleaved(args, args.scenes, configs)
     splash_names = list(configs)
     # a round: rheosph, then SPlisHSPlasH's configurations with rheosph-1t in the middle
     order = ["rheosph"] + splash_names[: len(splash_names) // 2] + ["rheosph-1t"] + splash_names[len(splash_names) // 2:]
