@@ -5,7 +5,8 @@
     python benchmarks/compare_splishsplash.py --scenes dam-visc-110k --steps 40
     python benchmarks/compare_splishsplash.py --json out.json       # also keep the raw runs
     python benchmarks/compare_splishsplash.py --visco-sweep 1e-2 1e-3 1e-4 1e-5 --scenes column-cy
-    python benchmarks/compare_splishsplash.py --scenes column-cy --steps 1001 --interleave 50
+    python benchmarks/compare_splishsplash.py --scenes column-cy dam-visc-27k --steps column-cy=1001 \
+        dam-visc-27k=31 --interleave column-cy=50 dam-visc-27k=5
 
 SPlisHSPlasH runs from its own virtual environment (see ``_splash.py``; install it with
 ``python3 -m venv /tmp/splash-venv && /tmp/splash-venv/bin/pip install pysplishsplash``).
@@ -54,7 +55,7 @@ Scenes:
 * ``dam-27k``, ``dam-110k``: the same dam breaks with water (nu = 1e-6 m^2/s, explicit:
   rheosph's pair Laplacian, SPlisHSPlasH's standard viscosity).
 
-``--interleave K`` times the codes chunk by chunk instead of run by run: every
+``--interleave K`` (or ``scene=K``, per scene) times the codes chunk by chunk instead of run by run: every
 configuration (rheosph on every core and on 1 thread, each SPlisHSPlasH configuration)
 starts in a process of its own, takes its first step and waits; a round then lets each run
 its next K steps in turn (the order reversed every other round), each timing its own chunk
@@ -150,14 +151,21 @@ def splash_configs(threads: list) -> dict:
     return out
 
 
+def per_scene(items, name: str):
+    """The integer that a list of ``N`` / ``scene=N`` items (``--steps``, ``--interleave``)
+    gives scene ``name`` (the last that applies), or None."""
+    out = None
+    for item in items or []:
+        key, _, value = item.rpartition("=")
+        if key in ("", name):
+            out = int(value)
+    return out
+
+
 def scene_until(name: str, args) -> float:
     """Simulated seconds of a run of ``name``: ``--steps`` (N for every scene, or
     scene=N) times the scene's dt, else ``--until``, else :data:`DEFAULT_UNTIL`."""
-    steps = None
-    for item in args.steps or []:
-        key, _, value = item.rpartition("=")
-        if key in ("", name):
-            steps = int(value)
+    steps = per_scene(args.steps, name)
     if steps:
         return steps * SCENES[name]["dt"]
     return args.until or DEFAULT_UNTIL[name.split("-")[0]]
@@ -434,10 +442,12 @@ def interleaved(args, names: list, configs: dict) -> int:
     ``--interleave`` steps; a round lets each run one chunk in turn (reversed every other
     round), so that the codes are timed seconds apart, not minutes: the medians over the
     chunks, and the median of the rounds' ratios against the fastest configuration."""
-    chunk = args.interleave
     out = {}
     for name in names:
         spec, until = SCENES[name], scene_until(name, args)
+        chunk = per_scene(args.interleave, name)
+        if not chunk:
+            raise SystemExit(f"--interleave gives no chunk length for {name}")
         rounds = max(1, (round(until / spec["dt"]) - 1) // chunk)
         stop_at = (1 + rounds * chunk + 2) * spec["dt"]  # SPlisHSPlasH must not stop before the last chunk
         if not args.no_warmup:
@@ -535,16 +545,17 @@ def main(argv=None) -> int:
     ap.add_argument("--workdir", type=Path, default=Path(tempfile.gettempdir()) / "rheosph_vs_splash",
                     help="SPlisHSPlasH's scenes and boundary caches (volume maps are built once per scene)")
     ap.add_argument("--json", type=Path, help="write every run to this file")
-    ap.add_argument("--interleave", type=int, metavar="K",
+    ap.add_argument("--interleave", nargs="+", metavar="[SCENE=]K",
                     help="run every code in a process of its own, paused every K steps, and time them chunk "
-                         "by chunk in turn (the steps of --steps or --until; see interleaved())")
+                         "by chunk in turn, for every scene or per scene (the steps of --steps or --until; "
+                         "see interleaved())")
     ap.add_argument("--child", help=argparse.SUPPRESS)
     ap.add_argument("--child-fds", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.child and args.child_fds:
         ctl, rep = (int(f) for f in args.child_fds.split(","))
         rheosph_chunk_child(SCENES[args.child], args.until, args.eta, args.viscosity_tolerance,
-                            args.divergence_min_iterations, args.interleave, ctl, rep)
+                            args.divergence_min_iterations, per_scene(args.interleave, args.child), ctl, rep)
         return 0
     if args.child:
         print(json.dumps(rheosph_child(SCENES[args.child], args.until, args.eta, args.viscosity_tolerance,
