@@ -237,10 +237,12 @@ def rheosph_child(spec: dict, until: float, eta: float, viscosity_tolerance, div
     }
 
 
-def run_rheosph(spec_name: str, until: float, args, threads=None) -> dict:
+def run_rheosph(spec_name: str, until: float, args, threads=None, source=None) -> dict:
     env = dict(os.environ)
     if threads is not None:
         env["NUMBA_NUM_THREADS"] = str(int(threads))
+    if source is not None:  # another rheosph package (start_rheosph_chunks)
+        env["PYTHONPATH"] = str(Path(source).resolve())
     cmd = [sys.executable, __file__, "--child", spec_name, "--until", repr(until), "--eta", repr(args.eta),
            "--divergence-min-iterations", str(args.divergence_min_iterations)]
     if args.viscosity_tolerance is not None:
@@ -267,12 +269,15 @@ def rheosph_chunk_child(spec: dict, until: float, eta: float, viscosity_toleranc
             r.write(f"{1e3 * (time.perf_counter() - t0) / chunk!r}\n")
 
 
-def start_rheosph_chunks(spec_name: str, until: float, args, chunk: int, threads=None):
+def start_rheosph_chunks(spec_name: str, until: float, args, chunk: int, threads=None, source=None):
     """Start ``rheosph_chunk_child`` in a process of its own: ``(process, control, report)``
-    as ``_splash.start_splash_chunks`` returns them."""
+    as ``_splash.start_splash_chunks`` returns them; ``source``: a folder holding another
+    ``rheosph`` package, put first on ``PYTHONPATH`` (``--rheosph-variant``)."""
     env = dict(os.environ)
     if threads is not None:
         env["NUMBA_NUM_THREADS"] = str(int(threads))
+    if source is not None:
+        env["PYTHONPATH"] = str(Path(source).resolve())
     ctl_r, ctl_w = os.pipe()
     rep_r, rep_w = os.pipe()
     cmd = [sys.executable, __file__, "--child", spec_name, "--until", repr(until), "--eta", repr(args.eta),
@@ -450,10 +455,14 @@ def interleaved(args, names: list, configs: dict) -> int:
             raise SystemExit(f"--interleave gives no chunk length for {name}")
         rounds = max(1, (round(until / spec["dt"]) - 1) // chunk)
         stop_at = (1 + rounds * chunk + 2) * spec["dt"]  # SPlisHSPlasH must not stop before the last chunk
+        variants = dict(v.split("=", 1) for v in args.rheosph_variant or [])
         if not args.no_warmup:
-            run_rheosph(name, min(until, 20 * spec["dt"]), args)
+            for source in [None, *variants.values()]:
+                run_rheosph(name, min(until, 20 * spec["dt"]), args, source=source)
         procs = {"rheosph": start_rheosph_chunks(name, stop_at, args, chunk),
                  "rheosph-1t": start_rheosph_chunks(name, stop_at, args, chunk, threads=1)}
+        for vname, source in variants.items():
+            procs[vname] = start_rheosph_chunks(name, stop_at, args, chunk, source=source)
         for code, cfg in configs.items():
             (lo, hi), (flo, fhi) = spec["box"], spec["fluid"]
             scene = _splash.scene_json(lo, hi, flo, fhi, spec["spacing"], spec["dt"], 100.0 * args.eta,
@@ -489,7 +498,7 @@ def interleaved(args, names: list, configs: dict) -> int:
                     pass
                 proc.wait()
                 rep.close()
-        splash_names = [c for c in procs if not c.startswith("rheosph")]
+        splash_names = [c for c in procs if c in configs]
         med = {c: statistics.median(t) for c, t in times.items()}
         fastest = min(splash_names, key=med.get)
         per_round = [a / b for a, b in zip(times[fastest], times["rheosph"])]
@@ -508,6 +517,15 @@ def interleaved(args, names: list, configs: dict) -> int:
         print("| " + " | ".join(f"{med[c]:.1f}" for c in order)
               + f" | {fastest} | **{out[name]['ratio']:.2f}** | {out[name]['ratio_1t']:.2f} | "
               f"{out[name]['median_round_ratio']:.2f} | {min(per_round):.2f}-{max(per_round):.2f} |")
+        for vname in variants:
+            vr = [a / b for a, b in zip(times[fastest], times[vname])]
+            out[name][f"ratio_{vname}"] = med[fastest] / med[vname]
+            out[name][f"median_round_ratio_{vname}"] = statistics.median(vr)
+            out[name][f"median_{vname}_over_rheosph"] = statistics.median(
+                a / b for a, b in zip(times[vname], times["rheosph"]))
+            print(f"{vname}: ratio {out[name][f'ratio_{vname}']:.2f}, median of the chunks' ratios "
+                  f"{statistics.median(vr):.2f} ({min(vr):.2f}-{max(vr):.2f}); its time over rheosph's, median of "
+                  f"the chunks {out[name][f'median_{vname}_over_rheosph']:.3f}")
     if args.json:
         args.json.write_text(json.dumps({"argv": sys.argv, "interleaved": out}, indent=1))
     return 0
@@ -549,6 +567,9 @@ def main(argv=None) -> int:
                     help="run every code in a process of its own, paused every K steps, and time them chunk "
                          "by chunk in turn, for every scene or per scene (the steps of --steps or --until; "
                          "see interleaved())")
+    ap.add_argument("--rheosph-variant", nargs="+", metavar="NAME=SRC",
+                    help="with --interleave: also time the rheosph package in folder SRC (e.g. a git worktree's "
+                         "src) on every core, as code NAME")
     ap.add_argument("--child", help=argparse.SUPPRESS)
     ap.add_argument("--child-fds", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
