@@ -237,16 +237,25 @@ def rheosph_child(spec: dict, until: float, eta: float, viscosity_tolerance, div
     }
 
 
-def run_rheosph(spec_name: str, until: float, args, threads=None, source=None) -> dict:
+def _rheosph_command(spec_name: str, until: float, args, threads=None, source=None) -> tuple:
+    """``(command, environment)`` of a rheosph child process on ``spec_name`` to ``until`` [s]
+    (``rheosph_child``, or with more options ``rheosph_chunk_child``): ``threads`` sets
+    ``NUMBA_NUM_THREADS``; ``source``, a folder holding another ``rheosph`` package, goes first
+    on ``PYTHONPATH`` (``--rheosph-variant``)."""
     env = dict(os.environ)
     if threads is not None:
         env["NUMBA_NUM_THREADS"] = str(int(threads))
-    if source is not None:  # another rheosph package (start_rheosph_chunks)
+    if source is not None:
         env["PYTHONPATH"] = str(Path(source).resolve())
     cmd = [sys.executable, __file__, "--child", spec_name, "--until", repr(until), "--eta", repr(args.eta),
            "--divergence-min-iterations", str(args.divergence_min_iterations)]
     if args.viscosity_tolerance is not None:
         cmd += ["--viscosity-tolerance", repr(args.viscosity_tolerance)]
+    return cmd, env
+
+
+def run_rheosph(spec_name: str, until: float, args, threads=None, source=None) -> dict:
+    cmd, env = _rheosph_command(spec_name, until, args, threads, source)
     out = subprocess.run(cmd, capture_output=True, text=True, env=env)
     if out.returncode != 0:
         raise RuntimeError(f"rheosph run {spec_name} failed:\n{out.stderr[-3000:]}")
@@ -271,32 +280,30 @@ def rheosph_chunk_child(spec: dict, until: float, eta: float, viscosity_toleranc
 
 def start_rheosph_chunks(spec_name: str, until: float, args, chunk: int, threads=None, source=None):
     """Start ``rheosph_chunk_child`` in a process of its own: ``(process, control, report)``
-    as ``_splash.start_splash_chunks`` returns them; ``source``: a folder holding another
-    ``rheosph`` package, put first on ``PYTHONPATH`` (``--rheosph-variant``)."""
-    env = dict(os.environ)
-    if threads is not None:
-        env["NUMBA_NUM_THREADS"] = str(int(threads))
-    if source is not None:
-        env["PYTHONPATH"] = str(Path(source).resolve())
+    as ``_splash.start_splash_chunks`` returns them; ``threads`` and ``source`` as for
+    ``_rheosph_command``."""
     ctl_r, ctl_w = os.pipe()
     rep_r, rep_w = os.pipe()
-    cmd = [sys.executable, __file__, "--child", spec_name, "--until", repr(until), "--eta", repr(args.eta),
-           "--divergence-min-iterations", str(args.divergence_min_iterations), "--interleave", str(chunk),
-           "--child-fds", f"{ctl_r},{rep_w}"]
-    if args.viscosity_tolerance is not None:
-        cmd += ["--viscosity-tolerance", repr(args.viscosity_tolerance)]
+    cmd, env = _rheosph_command(spec_name, until, args, threads, source)
+    cmd += ["--interleave", str(chunk), "--child-fds", f"{ctl_r},{rep_w}"]
     proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, pass_fds=(ctl_r, rep_w))
     os.close(ctl_r)
     os.close(rep_w)
     return proc, os.fdopen(ctl_w, "w", buffering=1), os.fdopen(rep_r, "r")
 
-def run_splash(spec: dict, until: float, eta: float, visco_max_error: float, workdir: Path, config: dict) -> dict:
+def splash_scene(spec: dict, eta: float, visco_max_error: float, config: dict) -> dict:
+    """SPlisHSPlasH's scene (``_splash.scene_json``) of comparison scene ``spec`` in
+    configuration ``config`` (its boundary method), with both density tolerances ``eta``."""
     (lo, hi), (flo, fhi) = spec["box"], spec["fluid"]
-    scene = _splash.scene_json(lo, hi, flo, fhi, spec["spacing"], spec["dt"], 100.0 * eta, 100.0 * eta,
-                               visco_max_error=visco_max_error, boundary_method=config["boundary"],
-                               **spec["splash_viscosity"])
+    return _splash.scene_json(lo, hi, flo, fhi, spec["spacing"], spec["dt"], 100.0 * eta, 100.0 * eta,
+                              visco_max_error=visco_max_error, boundary_method=config["boundary"],
+                              **spec["splash_viscosity"])
+
+
+def run_splash(spec: dict, until: float, eta: float, visco_max_error: float, workdir: Path, config: dict) -> dict:
+    scene = splash_scene(spec, eta, visco_max_error, config)
     r = _splash.run_splash(scene, until, workdir, threads=config["threads"], env_extra=config["env"])
-    if r["n_fluid"] != _splash.lattice_count(flo, fhi, spec["spacing"]):
+    if r["n_fluid"] != _splash.lattice_count(*spec["fluid"], spec["spacing"]):
         raise RuntimeError(f"SPlisHSPlasH made {r['n_fluid']} fluid particles")
     if r["effective"]["boundaryHandlingMethod"] != config["boundary"]:
         raise RuntimeError(f"SPlisHSPlasH ran boundaryHandlingMethod {r['effective']['boundaryHandlingMethod']}")
@@ -464,10 +471,7 @@ def interleaved(args, names: list, configs: dict) -> int:
         for vname, source in variants.items():
             procs[vname] = start_rheosph_chunks(name, stop_at, args, chunk, source=source)
         for code, cfg in configs.items():
-            (lo, hi), (flo, fhi) = spec["box"], spec["fluid"]
-            scene = _splash.scene_json(lo, hi, flo, fhi, spec["spacing"], spec["dt"], 100.0 * args.eta,
-                                       100.0 * args.eta, visco_max_error=args.visco_max_error,
-                                       boundary_method=cfg["boundary"], **spec["splash_viscosity"])
+            scene = splash_scene(spec, args.eta, args.visco_max_error, cfg)
             wd = args.workdir / f"{spec['geometry']}-{code.split('-')[0]}"
             if not (wd / "Cache").exists():  # the boundary's volume map or samples, built once, not in parallel
                 run_splash(spec, 2 * spec["dt"], args.eta, args.visco_max_error, wd, cfg)
