@@ -235,6 +235,43 @@ def _support_filter(start, idx, kept, out_start, out_idx):
             q += kept[s]
 
 
+@njit(**DEVICE)
+def _support_row(x, start, idx, i, m, h, c, per, eps2, rho_self, out_f, out_g, store, weighed):
+    """The pairs of row i for ``_support_sums``: their factors (and gradients, ``store``,
+    and Morris weights, ``weighed``) written, and (rho_self + sum m W, sum m gradW,
+    sum |m gradW|^2) returned. Called with constant flags, so each of the three loops it
+    becomes touches only the arrays it writes: one loop that held the untaken rows' stores
+    behind runtime flags kept them in LLVM's runtime overlap test, which failed where
+    ``out_g`` has no columns or no fourth row, and that loop then ran scalar (docs/
+    performance.md, "Measurements behind code choices")."""
+    r_i = rho_self
+    gx = 0.0
+    gy = 0.0
+    gz = 0.0
+    sq = 0.0
+    xi0 = x[i, 0]  # held in registers: the stores to out_f may alias x for all Numba knows
+    xi1 = x[i, 1]
+    xi2 = x[i, 2]
+    for s in range(np.uint64(start[i]), np.uint64(start[i + 1])):
+        dx, dy, dz = pair_offset(xi0, xi1, xi2, x, np.uint64(idx[s]), per)
+        r2 = dx * dx + dy * dy + dz * dz
+        w, f = _pair_terms(c, math.sqrt(r2), h)
+        out_f[s] = f
+        if store:
+            out_g[0, s] = f * dx
+            out_g[1, s] = f * dy
+            out_g[2, s] = f * dz
+            if weighed:
+                out_g[3, s] = f * r2 / (r2 + eps2)
+        r_i += m * w
+        mf = m * f
+        gx += mf * dx
+        gy += mf * dy
+        gz += mf * dz
+        sq += mf * mf * r2
+    return r_i, gx, gy, gz, sq
+
+
 @njit(**PARALLEL)
 def _support_sums(x, start, idx, m, h, W, dW, period, rho_self, out_f, out_g, rho, gsum):
     """Gradient factors (``out_f``, indexed like ``idx``), rho_i and the alpha sums of the
@@ -249,31 +286,15 @@ def _support_sums(x, start, idx, m, h, W, dW, period, rho_self, out_f, out_g, rh
     weighed = out_g.shape[0] > 3
     eps2 = MORRIS_EPS * h * h
     for i in prange(x.shape[0]):
-        r_i = rho_self
-        gx = 0.0
-        gy = 0.0
-        gz = 0.0
-        sq = 0.0
-        xi0 = x[i, 0]  # held in registers: the stores to out_f may alias x for all Numba knows
-        xi1 = x[i, 1]
-        xi2 = x[i, 2]
-        for s in range(np.uint64(start[i]), np.uint64(start[i + 1])):
-            dx, dy, dz = pair_offset(xi0, xi1, xi2, x, np.uint64(idx[s]), per)
-            r2 = dx * dx + dy * dy + dz * dz
-            w, f = _pair_terms(c, math.sqrt(r2), h)
-            out_f[s] = f
-            if store:
-                out_g[0, s] = f * dx
-                out_g[1, s] = f * dy
-                out_g[2, s] = f * dz
-                if weighed:
-                    out_g[3, s] = f * r2 / (r2 + eps2)
-            r_i += m * w
-            mf = m * f
-            gx += mf * dx
-            gy += mf * dy
-            gz += mf * dz
-            sq += mf * mf * r2
+        if weighed and store:
+            r_i, gx, gy, gz, sq = _support_row(x, start, idx, i, m, h, c, per, eps2, rho_self, out_f, out_g,
+                                               True, True)
+        elif store:
+            r_i, gx, gy, gz, sq = _support_row(x, start, idx, i, m, h, c, per, eps2, rho_self, out_f, out_g,
+                                               True, False)
+        else:
+            r_i, gx, gy, gz, sq = _support_row(x, start, idx, i, m, h, c, per, eps2, rho_self, out_f, out_g,
+                                               False, False)
         rho[i] = r_i
         gsum[i, 0] = gx
         gsum[i, 1] = gy
