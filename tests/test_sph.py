@@ -264,6 +264,48 @@ def test_within_support_of_exact_lists_skips_only_the_filter():
     np.testing.assert_allclose(fast[4], filt[4], rtol=1e-10, atol=1e-12 * np.abs(filt[4]).max())
 
 
+def test_within_support_stores_gradients_and_morris_weights_only_where_asked():
+    """The three ways of storing the pairs (gradients and Morris weights, gradients only, none:
+    one loop each in ``_support_sums``) give the same factors, density and alpha sums, and the
+    stored rows are gradW_ij = f x_ij and f r^2 / (r^2 + MORRIS_EPS h^2), pair by pair, on
+    Verlet lists and on a periodic axis."""
+    from rheosph.sph import MORRIS_EPS, grad_factors, within_support
+
+    rng = np.random.default_rng(13)
+    x = rng.uniform(0, 0.5, (500, 3))
+    h = 0.1
+    for periodic in ((False, False, False), (True, False, False)):
+        grid = Grid.build(np.zeros(3), np.full(3, 0.5), 1.3 * h, periodic)
+        wide = query(x, x, bin_points(x, grid), grid, 1.3 * h, exclude_self=True)
+        start, idx = _csr(wide)
+        args = (x, start, idx, 0.4, h, W, dW, grid.period)
+        both = within_support(*args, self_pair=False, gradient_pairs=idx.size, morris_weights=True)
+        grads = within_support(*args, self_pair=False, gradient_pairs=idx.size)
+        none = within_support(*args, self_pair=False, gradient_pairs=0)
+        assert both[5].shape == (4, both[1].size) and grads[5].shape == (3, both[1].size)
+        assert none[5].shape == (3, 0)
+        for other in (grads, none):
+            np.testing.assert_array_equal(other[0], both[0])
+            np.testing.assert_array_equal(other[1], both[1])
+            np.testing.assert_array_equal(other[2], both[2])
+            np.testing.assert_allclose(other[3], both[3], rtol=1e-12)
+            np.testing.assert_allclose(other[4], both[4], rtol=1e-10, atol=1e-12 * np.abs(both[4]).max())
+        kept_start, kept_idx, f = both[0], both[1], both[2]
+        np.testing.assert_array_equal(f, grad_factors(x, kept_start, kept_idx, x, h, dW, grid.period))
+        rows = np.repeat(np.arange(x.shape[0]), np.diff(kept_start))
+        dx = x[rows] - x[kept_idx]
+        if periodic[0]:
+            dx[:, 0] -= 0.5 * np.round(dx[:, 0] / 0.5)
+        r2 = (dx * dx).sum(axis=1)
+        assert r2.max() < h * h and (r2 > 0).all()
+        f64 = f.astype(np.float64)
+        for g in (both[5], grads[5]):
+            ref = f64[:, None] * dx
+            np.testing.assert_allclose(g[:3].T, ref, rtol=1e-6, atol=1e-6 * np.abs(ref).max())
+        np.testing.assert_allclose(both[5][3], f64 * r2 / (r2 + MORRIS_EPS * h * h), rtol=1e-6)
+        assert np.abs(both[5][3]).min() > 0.0
+
+
 def test_within_support_without_the_self_pair_adds_its_density_term():
     """Lists searched without the self pair (as the step searches them) give the density and
     alpha sums of lists with it, exact or Verlet, and the same pair factors on the other pairs."""
