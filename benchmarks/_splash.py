@@ -331,14 +331,25 @@ def start_splash_chunks(scene: dict, stop_at: float, workdir, chunk: int, tag: s
     driver = work / "_splash_chunk_driver.py"
     if not driver.exists() or driver.read_text() != _CHUNK_DRIVER:
         driver.write_text(_CHUNK_DRIVER)
+    with open(work / f"stdout-{tag}.txt", "w") as so, open(work / f"stderr-{tag}.txt", "w") as se:
+        return start_chunked(lambda ctl, rep: [python, str(driver), str(scene_path), repr(float(stop_at)),
+                                               str(work / f"out-{tag}"), "cache", str(ctl), str(rep), str(int(chunk))],
+                             env, cwd=work, stdout=so, stderr=se)
+
+
+def start_chunked(command, env: dict, **popen):
+    """Start a process that runs in chunks on two pipes (the protocol of ``_CHUNK_DRIVER``,
+    also rheosph's in ``compare_splishsplash.rheosph_chunk_child``): ``command(ctl, rep)``
+    is its argument list given the child's ends, the control pipe's read and the report
+    pipe's write descriptors; ``popen`` goes to ``subprocess.Popen``. Returns ``(process,
+    control, report)``: the parent's ends as text files, ``control`` line-buffered."""
     ctl_r, ctl_w = os.pipe()
     rep_r, rep_w = os.pipe()
-    cmd = [python, str(driver), str(scene_path), repr(float(stop_at)), str(work / f"out-{tag}"), "cache", str(ctl_r),
-           str(rep_w), str(int(chunk))]
-    with open(work / f"stdout-{tag}.txt", "w") as so, open(work / f"stderr-{tag}.txt", "w") as se:
-        proc = subprocess.Popen(cmd, cwd=work, env=env, stdout=so, stderr=se, pass_fds=(ctl_r, rep_w))
-    os.close(ctl_r)
-    os.close(rep_w)
+    try:
+        proc = subprocess.Popen(command(ctl_r, rep_w), env=env, pass_fds=(ctl_r, rep_w), **popen)
+    finally:
+        os.close(ctl_r)
+        os.close(rep_w)
     return proc, os.fdopen(ctl_w, "w", buffering=1), os.fdopen(rep_r, "r")
 
 

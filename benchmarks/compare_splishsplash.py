@@ -282,14 +282,10 @@ def start_rheosph_chunks(spec_name: str, until: float, args, chunk: int, threads
     """Start ``rheosph_chunk_child`` in a process of its own: ``(process, control, report)``
     as ``_splash.start_splash_chunks`` returns them; ``threads`` and ``source`` as for
     ``_rheosph_command``."""
-    ctl_r, ctl_w = os.pipe()
-    rep_r, rep_w = os.pipe()
     cmd, env = _rheosph_command(spec_name, until, args, threads, source)
-    cmd += ["--interleave", str(chunk), "--child-fds", f"{ctl_r},{rep_w}"]
-    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, pass_fds=(ctl_r, rep_w))
-    os.close(ctl_r)
-    os.close(rep_w)
-    return proc, os.fdopen(ctl_w, "w", buffering=1), os.fdopen(rep_r, "r")
+    return _splash.start_chunked(lambda ctl, rep: cmd + ["--interleave", str(chunk), "--child-fds", f"{ctl},{rep}"],
+                                 env, stdout=subprocess.DEVNULL)
+
 
 def splash_scene(spec: dict, eta: float, visco_max_error: float, config: dict) -> dict:
     """SPlisHSPlasH's scene (``_splash.scene_json``) of comparison scene ``spec`` in
@@ -455,6 +451,7 @@ def interleaved(args, names: list, configs: dict) -> int:
     round), so that the codes are timed seconds apart, not minutes: the medians over the
     chunks, and the median of the rounds' ratios against the fastest configuration."""
     out = {}
+    variants = dict(v.split("=", 1) for v in args.rheosph_variant or [])
     for name in names:
         spec, until = SCENES[name], scene_until(name, args)
         chunk = per_scene(args.interleave, name)
@@ -462,7 +459,6 @@ def interleaved(args, names: list, configs: dict) -> int:
             raise SystemExit(f"--interleave gives no chunk length for {name}")
         rounds = max(1, (round(until / spec["dt"]) - 1) // chunk)
         stop_at = (1 + rounds * chunk + 2) * spec["dt"]  # SPlisHSPlasH must not stop before the last chunk
-        variants = dict(v.split("=", 1) for v in args.rheosph_variant or [])
         if not args.no_warmup:
             for source in [None, *variants.values()]:
                 run_rheosph(name, min(until, 20 * spec["dt"]), args, source=source)
@@ -512,7 +508,7 @@ def interleaved(args, names: list, configs: dict) -> int:
                      "ratio_1t": med[fastest] / med["rheosph-1t"],
                      "median_round_ratio": statistics.median(per_round),
                      "median_round_ratio_1t": statistics.median(per_round_1t)}
-        n = _splash.lattice_count(spec["fluid"][0], spec["fluid"][1], spec["spacing"])
+        n = _splash.lattice_count(*spec["fluid"], spec["spacing"])
         print(f"\n{name}: {n:,} fluid particles, {rounds} chunks of {chunk} steps (steps 2-{1 + rounds * chunk}), "
               "medians over the chunks [ms/step]:")
         print("| " + " | ".join(order) + " | fastest | ratio | ratio 1t | median of the chunks' ratios | "
@@ -533,6 +529,7 @@ def interleaved(args, names: list, configs: dict) -> int:
     if args.json:
         args.json.write_text(json.dumps({"argv": sys.argv, "interleaved": out}, indent=1))
     return 0
+
 
 def _uptime() -> str:
     try:
